@@ -1,0 +1,5 @@
+"""``python -m dqaf_tui`` is the ``dqaf-tui`` command."""
+
+from dqaf_tui.cli import main
+
+raise SystemExit(main())
