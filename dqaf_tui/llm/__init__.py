@@ -1,0 +1,1 @@
+"""Local models through Ollama: client, VLM semantic backend, LLM feedback writer."""
