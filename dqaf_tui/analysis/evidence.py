@@ -1,0 +1,55 @@
+"""Cross-modal evidence: telemetry runs and semantic anomalies, aligned and numbered.
+
+- Each run of non-ok segments of a metric (``segments.runs``) becomes one telemetry
+  evidence item spanning its segments' time window.
+- Every item is aligned to the semantic update nearest to its window's midpoint,
+  ``argmin_i |t_i - mid|`` (``method.md``), and carries that update's subtask.
+- Ids are stable: items are sorted by (start time, kind, metric) and numbered
+  ``E1, E2, ...``; the same assessment inputs always give the same ids.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from dqaf_tui.analysis.segments import Run, Window
+from dqaf_tui.report import Evidence, SemanticUpdate
+
+
+def from_runs(runs: Sequence[Run], windows: Sequence[Window], theta: dict[str, float],
+              source: str = "telemetry") -> list[Evidence]:
+    """One evidence item per run; ``value`` is the run's worst segment value."""
+    out = []
+    for r in runs:
+        first, last = windows[r.segments[0]], windows[r.segments[-1]]
+        out.append(Evidence(
+            id="", kind="telemetry", metric=r.metric, value=round(r.peak, 6),
+            threshold=round(theta[r.metric], 6), status=r.status,  # type: ignore[arg-type]
+            severity=r.severity, t_start=round(first.t_start, 3),  # type: ignore[arg-type]
+            t_end=round(last.t_end, 3), source=source, detail=r.reason,
+            segments=list(r.segments)))
+    return out
+
+
+def align(items: Sequence[Evidence], trace: Sequence[SemanticUpdate]) -> list[Evidence]:
+    """Copy of ``items`` with ``subtask`` from the update nearest each window's midpoint
+    (items that already name a subtask keep it)."""
+    if not trace:
+        return list(items)
+    ts = np.asarray([u.t for u in trace], dtype=np.float64)
+    out = []
+    for e in items:
+        if e.subtask is not None:
+            out.append(e)
+            continue
+        i = int(np.argmin(np.abs(ts - 0.5 * (e.t_start + e.t_end))))
+        out.append(e.model_copy(update={"subtask": trace[i].subtask}))
+    return out
+
+
+def number(items: Sequence[Evidence]) -> list[Evidence]:
+    """Sort by (t_start, kind, metric) and assign ids ``E1..En``."""
+    ordered = sorted(items, key=lambda e: (e.t_start, e.kind, e.metric, e.t_end))
+    return [e.model_copy(update={"id": f"E{k}"}) for k, e in enumerate(ordered, start=1)]

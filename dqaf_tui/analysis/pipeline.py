@@ -1,0 +1,182 @@
+"""The one assessment entry point: ``assess(episode, task, backends) -> Assessment``.
+
+Order of work (``method.md``):
+
+1. telemetry: metric values over the episode and its segments (``telemetry.measure``);
+2. per-segment statuses against the segment thresholds, runs and the R3 rule;
+3. the semantic trace from the semantic backend at update times (when one is set);
+4. trace-derived anomalies (backtracking, progress drops, stalls, incomplete plan);
+5. evidence: telemetry runs and anomalies aligned to the nearest update, numbered;
+6. subscores, telemetry-only and joint score, error counts, verdict;
+7. feedback from the feedback writer, validated;
+8. provenance: version, thresholds' source, backends, timings.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import TypeVar
+
+from dqaf_tui import __version__
+from dqaf_tui.analysis import evidence as ev
+from dqaf_tui.analysis import score as sc
+from dqaf_tui.analysis.anomalies import trace_anomalies
+from dqaf_tui.analysis.backends import FeedbackWriter, SemanticBackend, update_times
+from dqaf_tui.analysis.feedback import TemplateFeedback
+from dqaf_tui.analysis.metrics import METRICS
+from dqaf_tui.analysis.segments import runs, statuses
+from dqaf_tui.analysis.telemetry import TelemetryMeasurement, measure
+from dqaf_tui.analysis.thresholds import ResolvedThresholds, resolve
+from dqaf_tui.episode import Episode
+from dqaf_tui.report import (
+    Assessment,
+    EpisodeInfo,
+    ErrorCounts,
+    Evidence,
+    Provenance,
+    Quality,
+    Segment,
+    SemanticUpdate,
+    ThresholdInfo,
+)
+from dqaf_tui.task import Task
+
+T = TypeVar("T")
+
+
+@dataclass
+class Backends:
+    """The stages chosen at start-up. ``semantic`` is None when the task has no
+    reference and no VLM is available: the assessment is then telemetry-only."""
+
+    semantic: SemanticBackend | None = None
+    feedback: FeedbackWriter = field(default_factory=TemplateFeedback)
+    kinematic: SemanticBackend | None = None   # cross-check trace next to a VLM trace
+    notes: list[str] = field(default_factory=list)
+
+
+@dataclass
+class Context:
+    """Who and what the assessment is for (goes into the report)."""
+
+    operator: str | None = None
+    task_source: str = "defaults"
+
+
+def _timed(timings: dict[str, float], key: str, fn: Callable[[], T]) -> T:
+    t0 = time.perf_counter()
+    out = fn()
+    timings[key] = round((time.perf_counter() - t0) * 1000.0, 3)
+    return out
+
+
+def _segments(meas: TelemetryMeasurement, th: ResolvedThresholds, nu: float
+              ) -> tuple[list[Segment], list[Evidence]]:
+    status_by_metric: dict[str, list[str]] = {}
+    items: list[Evidence] = []
+    theta_seg: dict[str, float] = {}
+    for name in METRICS:
+        lv = th.get("segment", name)
+        theta_seg[name] = lv.theta
+        vals = meas.segment_values(name)
+        st = statuses(vals, lv.theta, nu)
+        status_by_metric[name] = st
+        items += ev.from_runs(runs(name, vals, st, lv.theta, lv.spread), meas.windows, theta_seg)
+    segments = []
+    for w in meas.windows:
+        segments.append(Segment(
+            index=w.index, t_start=round(w.t_start, 3), t_end=round(w.t_end, 3),
+            metrics={n: _num(meas.segment_values(n)[w.index]) for n in METRICS},
+            status={n: status_by_metric[n][w.index] for n in METRICS}))  # type: ignore[misc]
+    return segments, items
+
+
+def _num(x: float | None) -> float | None:
+    if x is None or x != x:  # NaN
+        return None
+    return round(float(x), 6)
+
+
+def assess(episode: Episode, task: Task, backends: Backends | None = None,
+           context: Context | None = None) -> Assessment:
+    """Assess one episode (see the module docstring for the stages)."""
+    backends = backends or Backends()
+    context = context or Context()
+    timings: dict[str, float] = {}
+    settings = task.analysis
+    t_start = time.perf_counter()
+
+    meas = _timed(timings, "telemetry", lambda: measure(episode, settings.segment_seconds))
+    th = resolve(task)
+    segments, tele_items = _segments(meas, th, settings.near_fraction)
+
+    plan = list(task.plan)
+    trace: list[SemanticUpdate] = []
+    kin_trace: list[SemanticUpdate] = []
+    notes = list(backends.notes)
+    if backends.semantic is not None and episode.n_frames > 1:
+        times = update_times(episode.duration, settings.update_seconds)
+        trace = _timed(timings, "semantic",
+                       lambda: backends.semantic.trace(episode, task, times))  # type: ignore[union-attr]
+        if backends.kinematic is not None and backends.kinematic is not backends.semantic:
+            kin_trace = _timed(timings, "kinematic",
+                               lambda: backends.kinematic.trace(episode, task, times))  # type: ignore[union-attr]
+    sem_items = trace_anomalies(trace, len(plan), episode.duration) if trace else []
+
+    items = ev.number(ev.align(tele_items + sem_items, trace))
+    errors = ErrorCounts(
+        major=sum(1 for e in items if e.severity == "major" and e.status == "exceed"),
+        minor=sum(1 for e in items if e.severity == "minor" and e.status == "exceed"))
+
+    subs = {n: sc.subscore(meas.episode_values.get(n), th.get("episode", n).theta,
+                           th.get("episode", n).spread) for n in METRICS}
+    weights = {**sc.DEFAULT_WEIGHTS, **settings.weights}
+    tele_score = sc.weighted_score(subs, weights)
+    sem = sc.semantic_subscore(trace)
+    completed = sc.plan_completed(trace, len(plan))
+    joint = sc.weighted_score({**subs, "semantic": sem}, weights) if sem is not None else tele_score
+    rounded = {k: round(v, 4) for k, v in subs.items() if v is not None}
+    if sem is not None:
+        rounded["semantic"] = round(sem, 4)
+
+    report = Assessment(
+        episode=EpisodeInfo(
+            id=episode.id, path=str(episode.path), format=episode.source_format.value,
+            task=task.name, operator=context.operator, duration_s=round(episode.duration, 3),
+            frames=episode.n_frames, fps=episode.fps, status=episode.status.value,
+            robot=episode.robot.name, cameras=sorted(episode.frames),
+            warnings=list(episode.warnings) + list(meas.inp.notes)),
+        quality=Quality(score=joint, telemetry_score=tele_score,
+                        semantic_score=None if sem is None else round(10 * sem, 3),
+                        subscores=rounded),
+        metrics={n: _num(v) for n, v in meas.episode_values.items()},
+        thresholds=_threshold_info(th),
+        segments=segments, semantic_trace=trace, kinematic_trace=kin_trace,
+        evidence=items, errors=errors,
+        verdict=sc.verdict(errors.major, completed),  # type: ignore[arg-type]
+        verdict_basis="telemetry+semantic" if trace else "telemetry",
+        plan=plan, plan_completed=completed,
+        provenance=Provenance(
+            version=__version__,
+            semantic_backend=backends.semantic.name if backends.semantic else "none",
+            feedback_backend=backends.feedback.name, task_source=context.task_source,
+            notes=notes + ([] if trace else [
+                "no semantic trace (no reference demonstration or model): "
+                "the verdict uses telemetry alone"])))
+    feedback = _timed(timings, "feedback", lambda: backends.feedback.write(report, task))
+    timings["total"] = round((time.perf_counter() - t_start) * 1000.0, 3)
+    report.feedback = feedback
+    report.provenance.timings_ms = timings
+    return report
+
+
+def _threshold_info(th: ResolvedThresholds) -> ThresholdInfo:
+    return ThresholdInfo(
+        source=th.source,  # type: ignore[arg-type]
+        values={n: round(lv.theta, 6) for n, lv in th.values["episode"].items()},
+        spreads={n: round(lv.spread, 6) for n, lv in th.values["episode"].items()},
+        segment_values={n: round(lv.theta, 6) for n, lv in th.values["segment"].items()},
+        segment_spreads={n: round(lv.spread, 6) for n, lv in th.values["segment"].items()},
+        n_experts=th.n_experts, notes=th.notes)

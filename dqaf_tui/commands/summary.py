@@ -1,0 +1,41 @@
+"""The human-readable summary table of ``analyze`` (rich)."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+from dqaf_tui.report import Assessment, ReadFailure
+
+SEVERITY_ORDER = {"major": 0, "minor": 1}
+
+
+def score_style(score: float) -> str:
+    """Colour band of a score: green >= 7, yellow >= 4, red below."""
+    return "green" if score >= 7.0 else "yellow" if score >= 4.0 else "red"
+
+
+def worst_evidence(a: Assessment) -> str:
+    if not a.evidence:
+        return ""
+    e = min(a.evidence, key=lambda x: (x.status != "exceed", SEVERITY_ORDER[x.severity],
+                                       x.t_start))
+    return f"{e.id} {e.metric} {e.status} {e.t_start:.1f}-{e.t_end:.1f}s"
+
+
+def print_summary(results: Sequence[Assessment | ReadFailure]) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    table = Table(title="dqaf-tui assessment", header_style="bold")
+    for col in ("episode", "duration", "score", "verdict", "major", "minor", "worst evidence"):
+        table.add_column(col, justify="right" if col in ("duration", "score", "major", "minor")
+                         else "left")
+    for r in results:
+        if isinstance(r, ReadFailure):
+            table.add_row(r.episode["id"], "", "", "[red]error[/]", "", "", r.error[:80])
+            continue
+        q = r.quality.score
+        table.add_row(r.episode.id, f"{r.episode.duration_s:.1f}s", f"[{score_style(q)}]{q:.1f}[/]",
+                      "[green]pass[/]" if r.verdict == "pass" else "[red]fail[/]",
+                      str(r.errors.major), str(r.errors.minor), worst_evidence(r))
+    Console().print(table)

@@ -1,0 +1,100 @@
+"""What an assessing command needs besides the episode: its task and its backends.
+
+Task resolution for an episode (``interfaces.md``): the ``--task`` file when given;
+else the ``task.toml`` found next to the episode (its folder or up to three parents);
+else built-in defaults, and the report says which (``provenance.task_source``).
+
+Backends are chosen once per task: the kinematic progress backend when the task has a
+reference demonstration that can be read; a VLM backend when models are enabled and
+the server answers its health check (``llm``); the template feedback writer unless an
+LLM is available. Reference episodes are read once and cached.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from dqaf_tui.analysis.pipeline import Backends, Context
+from dqaf_tui.episode import Episode
+from dqaf_tui.errors import DqafError
+from dqaf_tui.task import Task, default_task, find_task_file, load_task
+
+
+@dataclass
+class ModelOptions:
+    """Model settings from the command line, environment and config file."""
+
+    enabled: bool = False
+    host: str | None = None
+    vlm_model: str | None = None
+    llm_model: str | None = None
+
+
+@dataclass
+class Session:
+    """Resolves tasks and backends for the episodes of one command run."""
+
+    task_file: Path | None = None
+    models: ModelOptions = field(default_factory=ModelOptions)
+    operator: str | None = None
+    _tasks: dict[Path | None, tuple[Task, str]] = field(default_factory=dict)
+    _backends: dict[int, Backends] = field(default_factory=dict)
+    _references: dict[Path, Episode] = field(default_factory=dict)
+    notes: list[str] = field(default_factory=list)
+
+    def task_for(self, episode_path: Path) -> tuple[Task, str]:
+        """The task of an episode and where it came from (``file:<path>`` or ``defaults``)."""
+        path = self.task_file if self.task_file is not None else find_task_file(episode_path)
+        key = path.resolve() if path is not None else None
+        if key not in self._tasks:
+            if path is None:
+                self._tasks[key] = (default_task(), "defaults")
+            else:
+                self._tasks[key] = (load_task(path), f"file:{path}")
+        return self._tasks[key]
+
+    def context(self, source: str) -> Context:
+        return Context(operator=self.operator, task_source=source)
+
+    def references(self, task: Task) -> list[Episode]:
+        """The task's reference episodes, read once; unreadable ones are noted."""
+        from dqaf_tui.sources.detect import discover
+
+        out = []
+        if task.reference is None:
+            return out
+        for p in task.reference.all_episodes:
+            if p not in self._references:
+                try:
+                    handles = discover(p, robot_hint=task.robot)
+                    self._references[p] = handles[0].load()
+                except (DqafError, IndexError) as e:
+                    self._note(f"reference {p} cannot be read ({e}): no kinematic progress")
+                    continue
+            out.append(self._references[p])
+        return out
+
+    def backends_for(self, task: Task) -> Backends:
+        """Backends for a task, chosen once (see module docstring)."""
+        key = id(task)
+        if key in self._backends:
+            return self._backends[key]
+        from dqaf_tui.analysis.progress import KinematicProgress
+
+        refs = self.references(task)
+        notes: list[str] = []
+        kinematic = KinematicProgress(refs, task) if refs else None
+        if task.reference is None:
+            notes.append("the task names no reference demonstration: no semantic trace")
+        backends = Backends(semantic=kinematic, kinematic=None, notes=notes)
+        if self.models.enabled:
+            from dqaf_tui.llm.selection import select_model_backends
+
+            backends = select_model_backends(backends, task, self.models)
+        self._backends[key] = backends
+        return backends
+
+    def _note(self, msg: str) -> None:
+        if msg not in self.notes:
+            self.notes.append(msg)
