@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from itertools import pairwise
+
 import numpy as np
 import pytest
 
@@ -13,7 +15,7 @@ def test_windows_cover_every_sample_once_and_merge_a_short_tail() -> None:
     w = segment_windows(t, 30.0, 2.5)
     assert [x.index for x in w] == [0, 1, 2, 3, 4]
     assert w[0].start == 0 and w[-1].stop == len(t)
-    assert all(a.stop == b.start for a, b in zip(w, w[1:], strict=False))
+    assert all(a.stop == b.start for a, b in pairwise(w))
     assert w[1].t_start == pytest.approx(2.5) and w[1].start == 75
     t2 = np.arange(0, 11.0, 1 / 30)  # tail of 1.0 s < 1.25 s merges into the 4th
     w2 = segment_windows(t2, 30.0, 2.5)

@@ -20,6 +20,7 @@ one error.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from itertools import pairwise
 
 import numpy as np
 
@@ -131,7 +132,7 @@ def runs(metric: str, values: np.ndarray, status: list[str], theta: float,
 
 def _longest_consecutive(idx: list[int]) -> int:
     best = cur = 1
-    for a, b in zip(idx, idx[1:], strict=False):
+    for a, b in pairwise(idx):
         cur = cur + 1 if b == a + 1 else 1
         best = max(best, cur)
     return best

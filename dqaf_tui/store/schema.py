@@ -1,0 +1,140 @@
+"""The state database's layout and its migrations.
+
+The layout version lives in ``PRAGMA user_version`` (0 = empty file). ``MIGRATIONS[i]``
+takes a database from version ``i`` to ``i + 1``; :func:`migrate` applies the missing
+ones in order, each in its own ``BEGIN IMMEDIATE`` transaction together with the new
+``user_version``, so a crash mid-migration leaves the previous version intact. A
+migration is never edited once released: change the layout by appending one.
+
+The ``decisions`` table is append-only, enforced by triggers that abort any UPDATE or
+DELETE: the log is the record of what operators decided, and the current decision of
+an episode is derived from it (see :mod:`dqaf_tui.store.decisions`).
+"""
+
+from __future__ import annotations
+
+import sqlite3
+from collections.abc import Callable
+
+from dqaf_tui.store.rows import StoreError
+
+_STATES = "'discovered','recording','complete','aborted','analyzing','assessed','failed'"
+
+_V1 = [
+    f"""CREATE TABLE episodes (
+        id INTEGER PRIMARY KEY,
+        key TEXT NOT NULL UNIQUE,
+        path TEXT NOT NULL,
+        fingerprint TEXT NOT NULL,
+        format TEXT NOT NULL,
+        task TEXT,
+        operator TEXT,
+        state TEXT NOT NULL CHECK (state IN ({_STATES})),
+        -- how the recording ended; resume() puts an interrupted analysis back to it
+        ended_as TEXT CHECK (ended_as IN ('complete', 'aborted')),
+        failure_reason TEXT,
+        first_seen TEXT NOT NULL,
+        updated TEXT NOT NULL,
+        duration_s REAL,
+        frames INTEGER
+    )""",
+    "CREATE INDEX episodes_state ON episodes(state)",
+    """CREATE TABLE assessments (
+        id INTEGER PRIMARY KEY,
+        episode_id INTEGER NOT NULL REFERENCES episodes(id),
+        fingerprint TEXT NOT NULL,
+        schema_version INTEGER NOT NULL,
+        tool_version TEXT NOT NULL,
+        created TEXT NOT NULL,
+        report TEXT NOT NULL CHECK (json_valid(report))
+    )""",
+    "CREATE INDEX assessments_episode ON assessments(episode_id, id)",
+    """CREATE TABLE decisions (
+        id INTEGER PRIMARY KEY,
+        episode_id INTEGER NOT NULL REFERENCES episodes(id),
+        assessment_id INTEGER REFERENCES assessments(id),
+        action TEXT NOT NULL CHECK (action IN ('accept', 'redo', 'undo')),
+        operator TEXT NOT NULL,
+        task TEXT,
+        reason TEXT,
+        time TEXT NOT NULL,
+        undoes INTEGER REFERENCES decisions(id),
+        CHECK ((action = 'undo') = (undoes IS NOT NULL))
+    )""",
+    "CREATE INDEX decisions_episode ON decisions(episode_id, id)",
+    "CREATE INDEX decisions_time ON decisions(time)",
+    """CREATE TRIGGER decisions_no_update BEFORE UPDATE ON decisions
+       BEGIN SELECT RAISE(ABORT, 'decisions are append-only: UPDATE refused'); END""",
+    """CREATE TRIGGER decisions_no_delete BEFORE DELETE ON decisions
+       BEGIN SELECT RAISE(ABORT, 'decisions are append-only: DELETE refused'); END""",
+]
+
+# Version 2: summary columns on assessments (filled from the reports already stored)
+# and whether the operator saw the feedback before deciding.
+_V2 = [
+    "ALTER TABLE assessments ADD COLUMN score REAL",
+    "ALTER TABLE assessments ADD COLUMN telemetry_score REAL",
+    "ALTER TABLE assessments ADD COLUMN verdict TEXT",
+    "ALTER TABLE assessments ADD COLUMN major INTEGER",
+    "ALTER TABLE assessments ADD COLUMN minor INTEGER",
+    """UPDATE assessments SET
+        score = json_extract(report, '$.quality.score'),
+        telemetry_score = json_extract(report, '$.quality.telemetry_score'),
+        verdict = json_extract(report, '$.verdict'),
+        major = json_extract(report, '$.errors.major'),
+        minor = json_extract(report, '$.errors.minor')""",
+    """ALTER TABLE decisions ADD COLUMN feedback_shown INTEGER NOT NULL DEFAULT 0
+        CHECK (feedback_shown IN (0, 1))""",
+]
+
+
+def _statements(sql: list[str]) -> Callable[[sqlite3.Connection], None]:
+    def apply(conn: sqlite3.Connection) -> None:
+        for statement in sql:
+            conn.execute(statement)
+
+    return apply
+
+
+Migration = Callable[[sqlite3.Connection], None]
+
+MIGRATIONS: list[Migration] = [_statements(_V1), _statements(_V2)]
+"""``MIGRATIONS[i]`` upgrades a database from version ``i`` to ``i + 1``."""
+
+SCHEMA_VERSION = len(MIGRATIONS)
+"""The layout version this code reads and writes."""
+
+
+def user_version(conn: sqlite3.Connection) -> int:
+    """The layout version recorded in the database file."""
+    return int(conn.execute("PRAGMA user_version").fetchone()[0])
+
+
+def migrate(conn: sqlite3.Connection, target: int = SCHEMA_VERSION) -> int:
+    """Bring the database to layout ``target``, one transaction per migration.
+
+    ``conn`` must be in autocommit mode (``isolation_level=None``) and outside a
+    transaction. Safe against another process migrating at the same time: the version
+    is read again once the write lock is held. Raises :class:`StoreError` if the file
+    is newer than this code (it is never downgraded). Returns the version reached.
+    """
+    if not 0 <= target <= SCHEMA_VERSION:
+        raise ValueError(f"no layout version {target} (known: 0..{SCHEMA_VERSION})")
+    found = user_version(conn)
+    if found > SCHEMA_VERSION:
+        raise StoreError(f"the state database has layout version {found}, newer than "
+                         f"this program's {SCHEMA_VERSION}: upgrade dqaf-tui to open it")
+    while found < target:
+        conn.execute("BEGIN IMMEDIATE")
+        try:
+            found = user_version(conn)
+            if found < target:
+                MIGRATIONS[found](conn)
+                found += 1
+                # PRAGMA takes no parameters; ``found`` is an int we computed.
+                conn.execute(f"PRAGMA user_version = {found}")
+            conn.execute("COMMIT")
+        except BaseException:
+            conn.execute("ROLLBACK")
+            raise
+    return found

@@ -1,0 +1,1 @@
+"""The station's engine: watch the recordings tree, assess live and after each episode, store."""

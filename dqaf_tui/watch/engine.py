@@ -1,0 +1,260 @@
+"""The watch engine: recordings tree -> trackers -> live and final assessment -> store -> events.
+
+Threads:
+
+- the file-system observer (watchdog; inotify where available, else polling) only
+  marks changed episode folders dirty, so a burst of events costs one tick;
+- the *loop* thread ticks every episode that is not finished (every ``tick_seconds``
+  or as soon as a change is signalled), feeds new frames to its live assessment, and
+  queues finished episodes for analysis; a slow full re-scan every ``rescan_seconds``
+  catches anything the observer missed;
+- the *worker* thread assesses queued episodes one at a time and stores the results;
+- a small pool computes live semantic updates (model calls never hold the loop).
+
+At start-up every episode is fingerprinted: an unchanged, already assessed episode is
+never analyzed twice; episodes left ``analyzing`` by a crash are resumed. One bad
+episode never stops the others: its failure is stored and reported as an event.
+Recordings are only read.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import queue
+import threading
+import time
+from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+from dqaf_tui.errors import DqafError
+from dqaf_tui.events import Assessed, Discovered, EngineError, Event, StateChanged
+from dqaf_tui.fingerprint import fingerprint
+from dqaf_tui.session import Session
+from dqaf_tui.store import Store
+from dqaf_tui.watch.discovery import episode_dir_of, key_of, scan
+from dqaf_tui.watch.live import LiveAssessment
+from dqaf_tui.watch.observer import start_observer
+from dqaf_tui.watch.tracker import ABORTED, COMPLETE, FAILED, RECORDING, Tracker, last_change_wall
+
+
+class Engine:
+    """Headless engine of ``dqaf-tui watch`` (see module docstring)."""
+
+    def __init__(self, root: Path, session: Session, state_dir: Path | None = None,
+                 on_event: Callable[[Event], None] | None = None, quiet_seconds: float = 5.0,
+                 live: bool = True, use_polling: bool = False, tick_seconds: float = 0.2,
+                 rescan_seconds: float = 10.0, live_every_seconds: float = 0.5,
+                 semantic_concurrency: int = 2) -> None:
+        self.root = Path(root).resolve()
+        if not self.root.is_dir():
+            raise DqafError(f"{root}: not a folder of recordings")
+        self.session = session
+        self.state_dir = Path(state_dir) if state_dir else self.root / ".dqaf"
+        self.store = Store.open(self.state_dir)
+        self.on_event = on_event or (lambda e: None)
+        self.quiet_seconds, self.live, self.use_polling = quiet_seconds, live, use_polling
+        self.tick_seconds, self.rescan_seconds = tick_seconds, rescan_seconds
+        self.live_every_seconds = live_every_seconds
+        self.trackers: dict[str, Tracker] = {}
+        self.lives: dict[str, LiveAssessment] = {}
+        self._live_at: dict[str, float] = {}
+        self._known: set[str] = set()
+        self._busy: set[str] = set()   # queued or being analyzed
+        self._dirty: set[Path] = set()
+        self._dirty_lock = threading.Lock()
+        self._wake = threading.Event()
+        self._stop = threading.Event()
+        self._queue: queue.Queue[str | None] = queue.Queue()
+        self._pool = ThreadPoolExecutor(max_workers=semantic_concurrency,
+                                        thread_name_prefix="dqaf-semantic")
+        self._threads: list[threading.Thread] = []
+        self._observer = None
+        self.backends_status = "starting"
+        self.observer_kind = "none"
+
+    # --- life cycle ---------------------------------------------------------------
+
+    def start(self) -> None:
+        for key in self.store.resume():
+            self.emit(StateChanged(key, state="complete", reason="resumed after a restart"))
+        self._observer, self.observer_kind = start_observer(self.root, self._mark_dirty,
+                                                            self.use_polling)
+        self.rescan()
+        for target, name in ((self._loop, "dqaf-loop"), (self._work, "dqaf-worker")):
+            t = threading.Thread(target=target, name=name, daemon=True)
+            t.start()
+            self._threads.append(t)
+
+    def stop(self) -> None:
+        self._stop.set()
+        self._wake.set()
+        self._queue.put(None)
+        if self._observer is not None:
+            self._observer.stop()
+        for t in self._threads:
+            t.join(timeout=5.0)
+        self._pool.shutdown(wait=False, cancel_futures=True)
+        self.store.close()
+
+    def emit(self, event: Event) -> None:
+        with contextlib.suppress(Exception):  # a display problem must never stop the engine
+            self.on_event(event)
+
+    def idle(self) -> bool:
+        """True when nothing is recording, queued or being analyzed."""
+        return (self._queue.empty() and not any(not t.finished for t in self.trackers.values())
+                and not self.store.episodes(state="analyzing"))
+
+    # --- discovery ----------------------------------------------------------------
+
+    def _mark_dirty(self, path: Path) -> None:
+        with self._dirty_lock:
+            self._dirty.add(path)
+        self._wake.set()
+
+    def rescan(self) -> None:
+        """Find every episode folder; track the new ones, skip unchanged assessed ones."""
+        for d in scan(self.root):
+            self._consider(d)
+
+    def _consider(self, d: Path) -> None:
+        key = key_of(self.root, d)
+        if key in self._busy or (key in self.trackers and not self.trackers[key].finished):
+            return
+        fp = fingerprint(d)
+        row = self.store.episode(key)
+        if key in self._known and row is not None and row.fingerprint == fp:
+            return
+        task, _ = self._task(d)
+        if row is None or row.fingerprint != fp:
+            self.store.upsert_episode(key, d, fp, "unitree_json", task=task,
+                                      operator=self.session.operator, state=RECORDING)
+        if key not in self._known:
+            self._known.add(key)
+            self.emit(Discovered(key, path=str(d), task=task,
+                                 state=row.state if row is not None else RECORDING))
+        if not self.store.needs_analysis(key, fp):
+            if row is not None and row.state != "assessed":
+                self.store.set_state(key, "assessed")
+            return
+        self.trackers[key] = Tracker(key, d, self.quiet_seconds, robot=self._robot(d))
+        self._wake.set()
+
+    def _task(self, d: Path) -> tuple[str | None, str]:
+        try:
+            task, source = self.session.task_for(d)
+            return task.name, source
+        except DqafError as e:
+            self.emit(EngineError(None, message=str(e)))
+            return None, "error"
+
+    def _robot(self, d: Path) -> str | None:
+        try:
+            return self.session.task_for(d)[0].robot
+        except DqafError:
+            return None
+
+    # --- the loop -----------------------------------------------------------------
+
+    def _loop(self) -> None:
+        last_scan = time.monotonic()
+        while not self._stop.is_set():
+            self._wake.wait(self.tick_seconds)
+            self._wake.clear()
+            try:
+                self._drain_dirty()
+                if time.monotonic() - last_scan >= self.rescan_seconds:
+                    last_scan = time.monotonic()
+                    self.rescan()
+                for key, tr in list(self.trackers.items()):
+                    if not tr.finished:
+                        self._tick(key, tr)
+            except Exception as e:  # keep watching whatever happened to one episode
+                self.emit(EngineError(None, message=f"watch loop: {type(e).__name__}: {e}"))
+
+    def _drain_dirty(self) -> None:
+        with self._dirty_lock:
+            paths, self._dirty = self._dirty, set()
+        dirs = {d for d in (episode_dir_of(self.root, p) for p in paths) if d is not None}
+        for d in sorted(dirs):
+            self._consider(d)
+
+    def _tick(self, key: str, tr: Tracker) -> None:
+        before = tr.state
+        state = tr.tick()
+        if state != before or (state == RECORDING and key not in self.lives):
+            self.store.set_state(key, state, tr.reason)
+            self.emit(StateChanged(key, state=state, reason=tr.reason))
+        if state == RECORDING and tr.new_frames and self.live:
+            now = time.monotonic()
+            if now - self._live_at.get(key, 0.0) >= self.live_every_seconds:
+                self._live_at[key] = now
+                self._feed_live(key, tr)
+        if state in (COMPLETE, ABORTED):
+            self._busy.add(key)
+            self._queue.put(key)
+        elif state == FAILED:
+            self.emit(EngineError(key, message=tr.reason or "failed"))
+
+    def _feed_live(self, key: str, tr: Tracker) -> None:
+        ep = tr.episode()
+        if ep is None:
+            return
+        if key not in self.lives:
+            task, source = self.session.task_for(tr.path)
+            self.lives[key] = LiveAssessment(key, task, self.session.backends_for(task),
+                                             self.session.context(source), self.emit, self._pool)
+        self.lives[key].on_frames(ep)
+
+    # --- the worker ---------------------------------------------------------------
+
+    def _work(self) -> None:
+        while not self._stop.is_set():
+            key = self._queue.get()
+            if key is None:
+                return
+            try:
+                self._analyze(key)
+            except Exception as e:  # one bad episode never stops the others
+                reason = str(e) if isinstance(e, DqafError) else f"{type(e).__name__}: {e}"
+                self.store.set_state(key, FAILED, reason)
+                self.emit(StateChanged(key, state=FAILED, reason=reason))
+                self.emit(EngineError(key, message=reason))
+            finally:
+                self._busy.discard(key)
+
+    def _analyze(self, key: str) -> None:
+        from dqaf_tui.analysis.pipeline import assess
+
+        tr = self.trackers.pop(key)
+        self.store.set_state(key, "analyzing")
+        self.emit(StateChanged(key, state="analyzing"))
+        ep = tr.episode()
+        if ep is None:
+            raise DqafError(f"{tr.path}: holds no complete frame")
+        task, source = self.session.task_for(tr.path)
+        live = self.lives.pop(key, None)
+        if live is not None:
+            report = live.finish(ep)
+        else:
+            report = assess(ep, task, self.session.backends_for(task), self.session.context(source))
+        fp = fingerprint(tr.path)
+        self.store.upsert_episode(key, tr.path, fp, ep.source_format.value, task=task.name,
+                                  operator=self.session.operator, state="analyzing")
+        aid = self.store.add_assessment(key, report.model_dump(mode="json"), fp)
+        latency = max(0.0, time.time() - last_change_wall(tr.path))
+        self.emit(Assessed(key, assessment_id=aid, latency_s=round(latency, 3), summary={
+            "score": report.quality.score, "verdict": report.verdict,
+            "major": report.errors.major, "minor": report.errors.minor}))
+
+    # --- decisions ----------------------------------------------------------------
+
+    def decide(self, key: str, action: str, operator: str, reason: str | None = None,
+               feedback_shown: bool = False) -> int:
+        """Append a decision (accept/redo/undo) on the episode's latest assessment."""
+        latest = self.store.latest_assessment(key)
+        row = self.store.episode(key)
+        return self.store.record_decision(
+            key, action, operator, task=row.task if row else None, reason=reason,
+            assessment_id=latest.id if latest else None, feedback_shown=feedback_shown)

@@ -1,0 +1,157 @@
+"""Live assessment of an episode while it is being recorded.
+
+As frames arrive, semantic updates are computed at each update time the recording has
+passed (``k * update_seconds``), in a bounded pool so slow model calls never hold the
+watcher, and cached; telemetry segments are measured as they complete and live alerts
+are raised the moment a major event is seen (a major run of a metric: stall, chatter
+burst, arm at its limits, jerk; or a regression of the progress trace).
+
+When the episode ends, :meth:`LiveAssessment.finish` runs the ordinary ``assess`` with
+the semantic backend wrapped by :class:`CachedSemantic`: only the updates not yet
+computed (the final one) are asked for, and the feedback is written. Backends are
+causal (an update at ``t`` uses only samples and frames up to ``t``), so the result
+equals the offline assessment of the finished episode.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import threading
+from collections.abc import Callable, Sequence
+from concurrent.futures import Future, ThreadPoolExecutor
+from dataclasses import dataclass, field
+
+from dqaf_tui.analysis.anomalies import trace_anomalies
+from dqaf_tui.analysis.backends import SemanticBackend
+from dqaf_tui.analysis.metrics import METRICS
+from dqaf_tui.analysis.pipeline import Backends, Context, assess
+from dqaf_tui.analysis.segments import runs, statuses
+from dqaf_tui.analysis.telemetry import measure
+from dqaf_tui.analysis.thresholds import resolve
+from dqaf_tui.episode import Episode
+from dqaf_tui.events import Alert, Event, LiveUpdate
+from dqaf_tui.report import Assessment, SemanticUpdate
+from dqaf_tui.task import Task
+
+ALERT_WORDS = {
+    "static_fraction": "the arms stopped moving",
+    "gripper_chatter": "the hand is opening and closing repeatedly",
+    "action_saturation": "an arm is at its joint limits",
+    "ldlj": "the arm motion is jerky",
+    "backtracking": "progress went backwards",
+    "progress_drop": "progress went backwards",
+    "stall": "no progress for a while",
+}
+
+
+def _tkey(t: float) -> float:
+    return round(t, 6)
+
+
+@dataclass
+class CachedSemantic:
+    """A semantic backend whose updates computed during recording are reused."""
+
+    inner: SemanticBackend
+    cache: dict[float, SemanticUpdate] = field(default_factory=dict)
+
+    @property
+    def name(self) -> str:
+        return self.inner.name
+
+    def update(self, episode: Episode, task: Task, t: float) -> SemanticUpdate:
+        hit = self.cache.get(_tkey(t))
+        return hit if hit is not None else self.inner.update(episode, task, t)
+
+    def trace(self, episode: Episode, task: Task, times: Sequence[float]) -> list[SemanticUpdate]:
+        missing = [t for t in times if _tkey(t) not in self.cache]
+        if missing:
+            for t, u in zip(missing, self.inner.trace(episode, task, missing), strict=True):
+                self.cache[_tkey(t)] = u
+        return [self.cache[_tkey(t)] for t in times]
+
+
+class LiveAssessment:
+    """Incremental assessment of one growing episode (see module docstring)."""
+
+    def __init__(self, key: str, task: Task, backends: Backends, context: Context,
+                 emit: Callable[[Event], None], pool: ThreadPoolExecutor) -> None:
+        self.key, self.task, self.backends, self.context = key, task, backends, context
+        self.emit, self.pool = emit, pool
+        self.cached = CachedSemantic(backends.semantic) if backends.semantic else None
+        self._pending: dict[float, Future[SemanticUpdate]] = {}
+        self._alerted: set[tuple[str, int]] = set()
+        self._segments_seen = 0
+        self._lock = threading.Lock()
+        self._thresholds = resolve(task)
+
+    def on_frames(self, episode: Episode) -> None:
+        """Advance with the episode read so far (called after each batch of new frames)."""
+        every = self.task.analysis.update_seconds
+        if self.cached is not None:
+            k = len(self._pending) + 1
+            while k * every <= episode.duration - 1.0 / episode.fps + 1e-9:
+                t = _tkey(k * every)
+                if t not in self._pending:
+                    self._pending[t] = self.pool.submit(self._compute, episode, t)
+                k += 1
+        meas = measure(episode, self.task.analysis.segment_seconds)
+        done = max(0, len(meas.windows) - 1)  # the last window is still growing
+        if done > self._segments_seen:
+            self._segments_seen = done
+            self._telemetry_alerts(meas, done)
+        trace = self.trace_so_far()
+        self._semantic_alerts(trace, episode.duration)
+        last = trace[-1] if trace else None
+        self.emit(LiveUpdate(
+            self.key, frames=episode.n_frames, duration_s=round(episode.duration, 3),
+            progress=None if last is None else last.progress,
+            subtask=None if last is None else last.subtask,
+            subtask_name=None if last is None or not self.task.plan
+            else self.task.plan[min(last.subtask, len(self.task.plan)) - 1],
+            segments=done, trace=[(u.t, u.progress) for u in trace]))
+
+    def _compute(self, episode: Episode, t: float) -> SemanticUpdate:
+        assert self.cached is not None
+        u = self.cached.inner.update(episode, self.task, t)
+        with self._lock:
+            self.cached.cache[t] = u
+        return u
+
+    def trace_so_far(self) -> list[SemanticUpdate]:
+        if self.cached is None:
+            return []
+        with self._lock:
+            return [self.cached.cache[t] for t in sorted(self.cached.cache)]
+
+    def _telemetry_alerts(self, meas, done: int) -> None:
+        for name in METRICS:
+            lv = self._thresholds.get("segment", name)
+            vals = meas.segment_values(name)[:done]
+            for r in runs(name, vals, statuses(vals, lv.theta), lv.theta, lv.spread):
+                if r.severity != "major" or (name, r.segments[0]) in self._alerted:
+                    continue
+                self._alerted.add((name, r.segments[0]))
+                w0, w1 = meas.windows[r.segments[0]], meas.windows[r.segments[-1]]
+                self.emit(Alert(self.key, metric=name, message=ALERT_WORDS.get(name, name),
+                                t_start=round(w0.t_start, 2), t_end=round(w1.t_end, 2)))
+
+    def _semantic_alerts(self, trace: list[SemanticUpdate], duration: float) -> None:
+        if len(trace) < 2:
+            return
+        for e in trace_anomalies(trace, len(self.task.plan), duration):
+            k = (e.metric, int(e.t_start * 10))
+            if e.metric == "incomplete" or k in self._alerted:  # judged only at the end
+                continue
+            self._alerted.add(k)
+            self.emit(Alert(self.key, metric=e.metric, message=ALERT_WORDS.get(e.metric, e.metric),
+                            t_start=e.t_start, t_end=e.t_end))
+
+    def finish(self, episode: Episode) -> Assessment:
+        """The final assessment: waits for pending updates, computes the rest."""
+        for f in list(self._pending.values()):
+            with contextlib.suppress(Exception):  # a failed update is recomputed below
+                f.result()
+        backends = Backends(semantic=self.cached, feedback=self.backends.feedback,
+                            kinematic=self.backends.kinematic, notes=self.backends.notes)
+        return assess(episode, self.task, backends, self.context)

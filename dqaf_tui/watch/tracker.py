@@ -1,0 +1,126 @@
+"""The life of one episode folder as the recorder writes it (``recording-format.md``).
+
+States: ``recording`` (``data.json`` or ``colors/`` growing) -> ``complete`` (the
+document is terminated: its closing ``}`` was read) or ``aborted`` (unterminated, and
+neither ``data.json`` nor ``colors/`` changed for ``quiet_seconds``). A pre-v1.3
+recording (JPEGs only, then ``data.json`` at once) is ``recording`` until its
+``data.json`` is complete; if it never appears within the quiet period the episode
+``failed``. Completion is decided by the parser reaching the end of the document, so a
+half-written file is never analyzed as if complete.
+
+Frames are read incrementally (``UnitreeLiveReader``): each tick parses only the bytes
+appended since the last one.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from dqaf_tui.episode import Episode
+from dqaf_tui.errors import EpisodeReadError
+from dqaf_tui.sources.unitree_json import DATA_FILE, UnitreeLiveReader
+
+RECORDING, COMPLETE, ABORTED, FAILED = "recording", "complete", "aborted", "failed"
+
+
+def signature(path: Path) -> tuple[int, int, int]:
+    """What changes while an episode is written: data.json size and mtime, colors/ mtime."""
+    try:
+        st = os.stat(path / DATA_FILE)
+        size, mtime = st.st_size, st.st_mtime_ns
+    except OSError:
+        size, mtime = -1, 0
+    try:
+        cmt = os.stat(path / "colors").st_mtime_ns
+    except OSError:
+        cmt = 0
+    return size, mtime, cmt
+
+
+def last_change_wall(path: Path) -> float:
+    """Wall-clock time of the latest write to data.json or colors/ (0 when absent)."""
+    times = []
+    for p in (path / DATA_FILE, path / "colors"):
+        with contextlib.suppress(OSError):
+            times.append(os.stat(p).st_mtime)
+    return max(times, default=0.0)
+
+
+@dataclass
+class Tracker:
+    """Follows one episode folder until it is complete, aborted or failed."""
+
+    key: str
+    path: Path
+    quiet_seconds: float = 5.0
+    robot: str | None = None
+    state: str = RECORDING
+    reason: str | None = None
+    new_frames: int = 0
+    _reader: UnitreeLiveReader | None = None
+    _sig: tuple[int, int, int] = (-2, 0, 0)
+    _changed_at: float = field(default_factory=time.monotonic)
+
+    def __post_init__(self) -> None:
+        # An episode found at start-up may have been quiet for long already.
+        age = time.time() - last_change_wall(self.path)
+        self._changed_at = time.monotonic() - max(0.0, age)
+
+    @property
+    def finished(self) -> bool:
+        return self.state in (COMPLETE, ABORTED, FAILED)
+
+    @property
+    def last_change_age(self) -> float:
+        return time.monotonic() - self._changed_at
+
+    def tick(self) -> str:
+        """Read what was appended and update the state; returns the state."""
+        if self.finished:
+            return self.state
+        sig = signature(self.path)
+        if sig != self._sig:
+            self._sig, self._changed_at = sig, time.monotonic()
+        self.new_frames = 0
+        if sig[0] >= 0:
+            try:
+                if self._reader is None:
+                    self._reader = UnitreeLiveReader(self.path, robot=self.robot)
+                self.new_frames = self._reader.poll()
+            except EpisodeReadError as e:
+                self.state, self.reason = FAILED, str(e)
+                return self.state
+            if self._reader.terminated:
+                self.state = COMPLETE
+                return self.state
+        quiet = self.last_change_age >= self.quiet_seconds
+        if quiet and sig[0] < 0:
+            self.state, self.reason = FAILED, ("no data.json appeared: the recorder stopped "
+                                               "before writing it")
+        elif quiet:
+            self.state = ABORTED
+        return self.state
+
+    @property
+    def n_frames(self) -> int:
+        return self._reader.n_frames if self._reader is not None else 0
+
+    def episode(self) -> Episode | None:
+        """The episode read so far (status recording/complete), None before any frame."""
+        if self._reader is None or self._reader.n_frames == 0:
+            return None
+        try:
+            ep = self._reader.episode()
+        except EpisodeReadError:
+            return None
+        if self.state == ABORTED:
+            from dqaf_tui.episode import EpisodeStatus
+
+            ep.status = EpisodeStatus.ABORTED
+            ep.warn(f"data.json is unterminated and quiet for {self.quiet_seconds:g} s: "
+                    f"{ep.n_frames} complete frames read (recorder stopped)")
+        return ep
