@@ -1,0 +1,309 @@
+"""Reader of LeRobot datasets (v2.1 and v3.0) with pyarrow, json and PyAV only.
+
+Contract:
+
+- :class:`LeRobotDataset` reads the metadata only (``meta/info.json``, the episode list
+  from ``meta/episodes.jsonl`` or ``meta/episodes/*/*.parquet``, the task list from
+  ``meta/tasks.jsonl`` or ``meta/tasks.parquet``); iterating it yields lazy
+  :class:`LeRobotEpisode` handles, so a large dataset is never loaded at once.
+- ``LeRobotEpisode.load()`` reads one episode's rows (v3.0: the rows of its
+  ``episode_index`` in a file shared by several episodes) into an :class:`Episode`:
+  id ``episode_000007``, ``t = timestamp - timestamp[0]`` (timestamps restart per
+  episode), ``state`` from ``observation.state`` and ``command`` from ``action``,
+  mapped onto a robot profile by ``lerobot_meta.map_joints`` (G1 conversions by name or
+  length, anything else onto a generic profile), status ``complete``.
+- Videos are probed (packets demuxed, one frame decoded) but not decoded: each camera
+  becomes a lazy ``VideoFrames``. A missing video gives the warning "video <key> missing
+  for episode <i>: telemetry only" and no frame source; an undecodable one a warning too.
+- Every failure to read an episode raises :class:`EpisodeReadError` naming the file.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from dqaf_tui.episode import Episode, EpisodeStatus, SourceFormat
+from dqaf_tui.errors import EpisodeReadError
+from dqaf_tui.sources.lerobot_meta import (
+    EpisodeMeta,
+    JointMapping,
+    columns_for,
+    feature_names,
+    map_joints,
+    matrix,
+    read_tasks,
+    read_v2_episodes,
+    read_v3_episodes,
+)
+from dqaf_tui.sources.video import VideoFrames, VideoProbeError, probe_video
+
+INFO_FILE = Path("meta") / "info.json"
+STATE_KEY = "observation.state"
+ACTION_KEY = "action"
+
+
+def is_lerobot_dataset(path: Path) -> bool:
+    """A folder holding ``meta/info.json``."""
+    return path.is_dir() and (path / INFO_FILE).is_file()
+
+
+class LeRobotDataset:
+    """The metadata of one dataset; ``iter(dataset)`` yields lazy episode handles.
+
+    Raises :class:`EpisodeReadError` when ``meta/info.json`` or the episode list is
+    missing or malformed.
+    """
+
+    def __init__(self, root: Path | str, robot_hint: str | None = None,
+                 probe_videos: bool = True) -> None:
+        self.root = Path(root)
+        self.robot_hint = robot_hint
+        self.probe_videos = probe_videos
+        info_path = self.root / INFO_FILE
+        try:
+            info = json.loads(info_path.read_text(encoding="utf-8"))
+        except FileNotFoundError:
+            raise EpisodeReadError(self.root, "is not a LeRobot dataset (no meta/info.json)") \
+                from None
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
+            raise EpisodeReadError(info_path, f"cannot be read ({e})") from None
+        if not isinstance(info, dict) or not isinstance(info.get("features"), dict):
+            raise EpisodeReadError(info_path, "has no 'features' object")
+        self.info: dict[str, Any] = info
+        self.version = str(info.get("codebase_version", ""))
+        self.is_v3 = self.version.startswith("v3")
+        fps = info.get("fps")
+        self.fps_warning: str | None = None
+        if isinstance(fps, int | float) and not isinstance(fps, bool) and fps > 0:
+            self.fps = float(fps)
+        else:
+            self.fps = 30.0
+            self.fps_warning = f"meta/info.json fps missing or invalid ({fps!r}): 30 Hz assumed"
+        self.robot_type = str(info.get("robot_type") or "")
+        self.features: dict[str, Any] = info["features"]
+        self.video_keys = [k for k, v in self.features.items()
+                           if isinstance(v, dict) and v.get("dtype") == "video"]
+        self._table_cache: tuple[Path, Any] | None = None
+        try:
+            self._task_names = read_tasks(self.root)
+            self._episodes = (read_v3_episodes if self.is_v3 else read_v2_episodes)(
+                self.root, info, self.video_keys)
+        except EpisodeReadError:
+            raise
+        except (OSError, ValueError, KeyError, TypeError) as e:
+            raise EpisodeReadError(self.root / "meta", f"episode list unreadable ({e})") \
+                from None
+
+    # --- episodes -------------------------------------------------------------------
+
+    def __len__(self) -> int:
+        return len(self._episodes)
+
+    def __iter__(self) -> Iterator[LeRobotEpisode]:
+        return (LeRobotEpisode(self, m) for m in self._episodes)
+
+    def handles(self) -> list[LeRobotEpisode]:
+        """Every episode of the dataset, in index order (nothing read yet)."""
+        return list(self)
+
+    def episode(self, index: int) -> LeRobotEpisode:
+        """The handle of episode ``index``; KeyError if the dataset has none."""
+        for m in self._episodes:
+            if m.index == index:
+                return LeRobotEpisode(self, m)
+        raise KeyError(f"no episode {index} in {self.root}")
+
+    def _rows(self, meta: EpisodeMeta) -> Any:
+        """The pyarrow table of one episode's rows."""
+        import pyarrow.compute as pc
+        import pyarrow.parquet as pq
+
+        path = meta.data_file
+        if not path.is_file():
+            raise EpisodeReadError(path, f"data file of episode {meta.index} is missing")
+        if self._table_cache is not None and self._table_cache[0] == path:
+            table = self._table_cache[1]
+        else:
+            names = set(pq.read_schema(path).names)
+            want = [STATE_KEY, ACTION_KEY, "timestamp", "frame_index", "episode_index",
+                    "task_index"]
+            table = pq.read_table(path, columns=[c for c in want if c in names])
+            if self.is_v3:
+                self._table_cache = (path, table)
+        if "episode_index" in table.column_names and (self.is_v3 or pc.any(
+                pc.not_equal(table["episode_index"], meta.index)).as_py()):
+            table = table.filter(pc.equal(table["episode_index"], meta.index))
+        return table
+
+    def read(self, meta: EpisodeMeta) -> Episode:
+        """Read one episode (see the module docstring)."""
+        try:
+            return self._read(meta)
+        except EpisodeReadError:
+            raise
+        except (OSError, ValueError, KeyError, TypeError, IndexError) as e:
+            raise EpisodeReadError(meta.data_file, f"episode {meta.index} cannot be read "
+                                                   f"({type(e).__name__}: {e})") from None
+
+    def _read(self, meta: EpisodeMeta) -> Episode:
+        table = self._rows(meta)
+        if table.num_rows == 0:
+            raise EpisodeReadError(meta.data_file, f"holds no rows of episode {meta.index}")
+        for key in (STATE_KEY, ACTION_KEY):
+            if key not in table.column_names:
+                raise EpisodeReadError(meta.data_file, f"has no '{key}' column")
+        warnings: list[str] = [self.fps_warning] if self.fps_warning else []
+        if "frame_index" in table.column_names:
+            fi = table["frame_index"].to_numpy()
+            if (np.diff(fi) < 0).any():
+                table = table.take(np.argsort(fi, kind="stable"))
+        state_raw = matrix(table[STATE_KEY], STATE_KEY)
+        action_raw = matrix(table[ACTION_KEY], ACTION_KEY)
+        mapping = self._state_mapping(state_raw.shape[1])
+        action_cols = self._action_columns(mapping, action_raw.shape[1], state_raw.shape[1],
+                                           warnings)
+        t = self._times(table, warnings)
+        n = len(t)
+        if meta.length is not None and meta.length != n:
+            warnings.append(f"episode list says {meta.length} frames, the data has {n}")
+        task = self._task_text(meta, table)
+        frames: dict[str, VideoFrames] = {}
+        for key in self.video_keys:
+            src = self._video(meta, key, n, warnings)
+            if src is not None:
+                frames[src.camera] = src
+        command = np.full((n, mapping.profile.dim), np.nan)
+        ok = action_cols >= 0
+        command[:, ok] = action_raw[:, action_cols[ok]]
+        ep = Episode(id=f"episode_{meta.index:06d}", path=self.root,
+                     source_format=SourceFormat.LEROBOT, robot=mapping.profile, fps=self.fps,
+                     t=t, state=mapping.apply(state_raw), command=command,
+                     status=EpisodeStatus.COMPLETE, frames=dict(frames), task_text=task,
+                     meta={"episode_index": meta.index, "data_file": str(meta.data_file),
+                           "codebase_version": self.version, "robot_type": self.robot_type,
+                           "tasks": list(meta.tasks)})
+        for w in mapping.warnings + warnings:
+            ep.warn(w)
+        if not np.isfinite(ep.state).all() or not np.isfinite(ep.command).all():
+            ep.warn("NaN or missing values in observation.state or action")
+        return ep
+
+    def _state_mapping(self, dim: int) -> JointMapping:
+        names = feature_names(self.features.get(STATE_KEY))
+        try:
+            return map_joints(names, dim, self.robot_hint, self.robot_type, STATE_KEY)
+        except (ValueError, KeyError) as e:
+            raise EpisodeReadError(self.root / INFO_FILE, str(e).strip("\"'")) from None
+
+    def _action_columns(self, mapping: JointMapping, dim: int, state_dim: int,
+                        warnings: list[str]) -> np.ndarray:
+        """Source column of each profile joint in ``action``: by name, else (same
+        length as the state) in the state's order."""
+        names = feature_names(self.features.get(ACTION_KEY))
+        if names is not None and len(names) == dim:
+            cols = columns_for(mapping.profile, names)
+            if (cols >= 0).all():
+                return cols
+        state_names = feature_names(self.features.get(STATE_KEY))
+        if dim == state_dim:
+            if names is not None and names != state_names:
+                warnings.append("action names differ from observation.state names: action "
+                                "columns taken in the state's order")
+            return mapping.columns
+        raise EpisodeReadError(self.root / INFO_FILE, f"action has {dim} values that cannot "
+                               f"be mapped onto robot {mapping.profile.name}")
+
+    def _times(self, table: Any, warnings: list[str]) -> np.ndarray:
+        n = table.num_rows
+        if "timestamp" in table.column_names:
+            ts = matrix(table["timestamp"], "timestamp")[:, 0]
+            if np.isfinite(ts).all() and (np.diff(ts) > 0).all():
+                return ts - ts[0]
+            warnings.append("timestamps are not strictly increasing: time taken as "
+                            "frame_index / fps")
+        else:
+            warnings.append("no timestamp column: time taken as frame_index / fps")
+        if "frame_index" in table.column_names:
+            fi = table["frame_index"].to_numpy().astype(np.float64)
+            if (np.diff(fi) > 0).all():
+                return (fi - fi[0]) / self.fps
+        return np.arange(n, dtype=np.float64) / self.fps
+
+    def _task_text(self, meta: EpisodeMeta, table: Any) -> str | None:
+        if meta.tasks:
+            return meta.tasks[0]
+        if "task_index" in table.column_names and self._task_names:
+            first = table["task_index"][0].as_py()
+            return self._task_names.get(int(first)) if first is not None else None
+        return None
+
+    def _video(self, meta: EpisodeMeta, key: str, n: int, warnings: list[str],
+               ) -> VideoFrames | None:
+        camera = key.removeprefix("observation.images.")
+        loc = meta.videos.get(key)
+        if loc is None or not loc[0].is_file():
+            warnings.append(f"video {key} missing for episode {meta.index}: telemetry only")
+            return None
+        if not self.probe_videos:
+            return None
+        vinfo = (self.features.get(key) or {}).get("info") or {}
+        fps = vinfo.get("video.fps") if isinstance(vinfo, dict) else None
+        try:
+            src = probe_video(loc[0], camera, loc[1], loc[2],
+                              float(fps) if isinstance(fps, int | float) else self.fps)
+        except VideoProbeError as e:
+            warnings.append(f"video {key} of episode {meta.index} cannot be decoded ({e}): "
+                            "telemetry only")
+            return None
+        if len(src) != n:
+            warnings.append(f"video {key} of episode {meta.index} has {len(src)} frames for "
+                            f"{n} rows")
+        return src
+
+
+@dataclass(frozen=True)
+class LeRobotEpisode:
+    """A lazy handle on one episode of a dataset; ``load()`` reads it."""
+
+    dataset: LeRobotDataset
+    meta: EpisodeMeta
+
+    @property
+    def id(self) -> str:
+        return f"episode_{self.meta.index:06d}"
+
+    @property
+    def index(self) -> int:
+        return self.meta.index
+
+    @property
+    def path(self) -> Path:
+        return self.dataset.root
+
+    def load(self) -> Episode:
+        """The Episode; raises :class:`EpisodeReadError`."""
+        return self.dataset.read(self.meta)
+
+
+def read_lerobot_dataset(root: Path | str, robot_hint: str | None = None,
+                         ) -> Iterator[Episode]:
+    """Every episode of a dataset, read one at a time as the iterator advances."""
+    for handle in LeRobotDataset(root, robot_hint):
+        yield handle.load()
+
+
+def read_lerobot_episode(root: Path | str, episode_index: int,
+                         robot_hint: str | None = None) -> Episode:
+    """One episode of a dataset by its ``episode_index``."""
+    ds = LeRobotDataset(root, robot_hint)
+    try:
+        handle = ds.episode(episode_index)
+    except KeyError as e:
+        raise EpisodeReadError(root, str(e).strip("\"'")) from None
+    return handle.load()
