@@ -38,8 +38,13 @@ class ResolvedThresholds:
 
 
 def default_spread(metric_name: str, theta: float) -> float:
-    """Uncalibrated spread: half the threshold, at least the metric's spread floor."""
-    return max(METRICS[metric_name].spread_floor, 0.5 * abs(theta))
+    """Uncalibrated spread: ``max(floor, min(|theta| / 2, 2 floor))``.
+
+    Half the threshold for fractions and rates, but never more than twice the floor,
+    so a log-scale metric (LDLJ, threshold ~15-21) does not get a spread of several
+    units, which would let almost any jerk keep a perfect subscore."""
+    floor = METRICS[metric_name].spread_floor
+    return max(floor, min(0.5 * abs(theta), 2.0 * floor))
 
 
 def resolve(task: Task | None) -> ResolvedThresholds:

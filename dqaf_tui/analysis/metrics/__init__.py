@@ -1,0 +1,91 @@
+"""The telemetry metrics of the DQAF paper, registered in one table.
+
+``METRICS`` maps each name to a :class:`Metric`, in the report's order:
+
+- ``action_saturation`` (:mod:`.saturation`): fraction of arm dimension-steps within
+  2 % of a URDF bound;
+- ``ldlj`` (:mod:`.smoothness`): log dimensionless jerk of the arm trajectory, larger
+  = jerkier;
+- ``gripper_chatter`` (:mod:`.chatter`): hand open/close transitions per second, with
+  hysteresis;
+- ``static_fraction`` (:mod:`.static`): fraction of steps whose arm command speed is
+  below the episode's adaptive threshold.
+
+:func:`compute` takes the cleaned input of one episode and sample windows
+``[start, stop)``: each metric's per-step evidence is computed **once** over the whole
+episode, then read for the episode ``[0, N)`` and for every window. Adding a metric is
+one class with ``steps`` and ``window`` and one line in ``METRICS``.
+
+Undefined values are ``None`` at the episode level and NaN in the window arrays; no
+metric ever returns NaN or inf as a value.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from dqaf_tui.analysis.metrics.chatter import Chatter
+from dqaf_tui.analysis.metrics.inputs import Metric, MetricConfig, MetricInput, StepEvidence
+from dqaf_tui.analysis.metrics.saturation import Saturation
+from dqaf_tui.analysis.metrics.smoothness import Ldlj
+from dqaf_tui.analysis.metrics.static import StaticFraction
+
+__all__ = ["METRICS", "Metric", "MetricConfig", "MetricInput", "MetricValues",
+           "StepEvidence", "compute"]
+
+METRICS: dict[str, Metric] = {
+    m.name: m for m in (Saturation(), Ldlj(), Chatter(), StaticFraction())
+}
+
+
+@dataclass
+class MetricValues:
+    """Values of every registered metric for one episode.
+
+    - ``episode``: name -> value over the whole episode, None when undefined;
+    - ``windows``: name -> (J,) float array, one value per window, NaN when undefined;
+    - ``evidence``: name -> the per-step evidence the values were read from;
+    - ``notes``: the input's notes, then each metric's, prefixed with its name.
+    """
+
+    episode: dict[str, float | None]
+    windows: dict[str, np.ndarray]
+    evidence: dict[str, StepEvidence]
+    notes: list[str] = field(default_factory=list)
+
+
+def _finite(x: float | None) -> float | None:
+    return None if x is None or not math.isfinite(x) else float(x)
+
+
+def compute(inp: MetricInput, windows: Sequence[tuple[int, int]]) -> MetricValues:
+    """Every metric over the episode and over each window ``[start, stop)``.
+
+    Windows are clipped to ``[0, N)``; an empty one is undefined.
+    """
+    n = inp.n
+    bounds = [(max(0, int(a)), min(n, int(b))) for a, b in windows]
+    episode: dict[str, float | None] = {}
+    per_window: dict[str, np.ndarray] = {}
+    evidence: dict[str, StepEvidence] = {}
+    notes = list(inp.notes) + [f"excluded {e}" for e in inp.excluded]
+    for name, metric in METRICS.items():
+        ev = metric.steps(inp)
+        evidence[name] = ev
+        episode[name] = _finite(metric.window(inp, ev, 0, n)) if n else None
+        vals = np.full(len(bounds), np.nan)
+        for j, (a, b) in enumerate(bounds):
+            v = _finite(metric.window(inp, ev, a, b)) if b > a else None
+            if v is not None:
+                vals[j] = v
+        per_window[name] = vals
+        notes += [f"{name}: {s}" for s in ev.notes]
+        notes += [f"{name}: excluded {e}" for e in ev.excluded if e not in inp.excluded]
+        undefined = int(np.isnan(vals).sum())
+        if undefined and episode[name] is not None:
+            notes.append(f"{name}: undefined in {undefined} of {len(bounds)} windows")
+    return MetricValues(episode, per_window, evidence, notes)
