@@ -75,6 +75,7 @@ class RecorderWriter:
     ending: Literal["plain", "rewards"] = "plain"
     keys: Literal["ee", "avp"] = "ee"
     jpeg_quality: int = 80
+    jpeg_optimize: bool = False  # optimized Huffman tables: same pixels, smaller files
     _items: list[dict[str, Any]] = field(default_factory=list)
     _n: int = 0
 
@@ -103,10 +104,12 @@ class RecorderWriter:
         if images:
             import cv2
 
+            params = [cv2.IMWRITE_JPEG_QUALITY, self.jpeg_quality]
+            if self.jpeg_optimize:
+                params += [cv2.IMWRITE_JPEG_OPTIMIZE, 1]
             for cam, img in images.items():
                 name = f"{i:06d}_{cam}.jpg"
-                cv2.imwrite(str(self.episode_dir / "colors" / name), img,
-                            [cv2.IMWRITE_JPEG_QUALITY, self.jpeg_quality])
+                cv2.imwrite(str(self.episode_dir / "colors" / name), img, params)
                 colors[cam] = f"colors/{name}"
         item = item_override if item_override is not None else frame_item(
             i, colors, state, action, self.keys)
