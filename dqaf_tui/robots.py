@@ -104,6 +104,11 @@ class RobotProfile:
     hand_models: dict[BodyPart, HandModel] = field(default_factory=dict)
     description: str = ""
 
+    def __hash__(self) -> int:
+        # the generated hash would hash the dict fields and fail; equal profiles share
+        # name and joints, so these make a valid hash
+        return hash((self.name, self.joints))
+
     @property
     def joints(self) -> tuple[Joint, ...]:
         return tuple(j for p in PART_ORDER for j in self.parts.get(p, ()))
@@ -221,6 +226,10 @@ EE_LENGTH = {HandType.DEX3: 7, HandType.INSPIRE: 6, HandType.BRAINCO: 6, HandTyp
              HandType.NONE: 0}
 
 
+def _g1_name(hand: HandType) -> str:
+    return f"g1_{'nohand' if hand is HandType.NONE else hand.value}"
+
+
 def g1_profile(hand: HandType) -> RobotProfile:
     """The G1 29-DoF profile with the given hand type on both sides."""
     parts: dict[BodyPart, tuple[Joint, ...]] = {
@@ -231,9 +240,10 @@ def g1_profile(hand: HandType) -> RobotProfile:
             joints, model = _HAND_BUILDERS[hand](side)
             parts[part] = joints
             models[part] = model
-    return RobotProfile(name=f"g1_{'nohand' if hand is HandType.NONE else hand.value}",
+    return RobotProfile(name=_g1_name(hand),
                         hand=hand, parts=parts, hand_models=models,
-                        description=f"Unitree G1 with {hand.value} hands")
+                        description="Unitree G1 without hands" if hand is HandType.NONE
+                        else f"Unitree G1 with {hand.value} hands")
 
 
 PROFILES: dict[str, RobotProfile] = {
@@ -268,7 +278,7 @@ def profile_for_ee_length(n: int, hint: str | None = None) -> RobotProfile:
     by_len = {7: HandType.DEX3, 6: HandType.INSPIRE, 1: HandType.DEX1, 0: HandType.NONE}
     if n not in by_len:
         raise ValueError(f"no G1 hand records {n} values per side (known: 7, 6, 1, 0)")
-    return g1_profile(by_len[n])
+    return PROFILES[_g1_name(by_len[n])]
 
 
 def generic_profile(name: str, joint_names: list[str],

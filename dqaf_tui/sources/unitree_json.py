@@ -6,10 +6,15 @@ Reads exactly what ``teleop/utils/episode_writer.py`` writes (``recording-format
   recording: read up to the last complete frame, status ``aborted`` or ``recording``);
 - pre-v1.3 files written at once, avp-era ``left_hand``/``right_hand`` keys and
   ``"body": null``; any recording rate (``info.image.fps``); unknown keys ignored;
-- ``t = idx / fps``: dropped frames (gaps in ``idx``) leave gaps in time and are
-  reported; duplicate or decreasing ``idx`` frames are dropped and reported;
+- ``t = (idx - idx[0]) / fps``: dropped frames (gaps in ``idx``) leave gaps in time and
+  are reported; duplicate or decreasing ``idx`` frames are dropped and reported;
 - a missing or malformed value gives NaN in that frame's columns, with a warning
-  counting the frames affected; images referenced but absent are reported and skipped.
+  naming the field and counting the frames affected; images referenced but absent
+  are reported and skipped.
+
+A complete file is parsed in one ``orjson`` call; one that ``orjson`` rejects
+(unterminated, ``NaN`` literals, invalid UTF-8) goes through the incremental parser.
+Frames are converted to arrays in bulk, one ``numpy`` call per body part.
 
 :class:`UnitreeLiveReader` is the incremental form for a growing episode: each
 ``poll()`` parses only the bytes appended since the last one (``json_tail``).
@@ -20,8 +25,10 @@ from __future__ import annotations
 
 import math
 import os
+import stat
 from collections import Counter
 from dataclasses import dataclass, field
+from itertools import chain, compress
 from pathlib import Path
 from typing import Any
 
@@ -30,37 +37,63 @@ import orjson
 
 from dqaf_tui.episode import Episode, EpisodeStatus, SourceFormat
 from dqaf_tui.errors import EpisodeReadError
-from dqaf_tui.robots import PART_ORDER, BodyPart, RobotProfile, profile_for_ee_length
+from dqaf_tui.robots import HANDS, PART_ORDER, BodyPart, RobotProfile, profile_for_ee_length
 from dqaf_tui.sources.frames import JpegFrames
 from dqaf_tui.sources.json_tail import DataJsonTail
 
 DATA_FILE = "data.json"
-_KEYS = {
-    BodyPart.LEFT_ARM: ("left_arm",),
-    BodyPart.RIGHT_ARM: ("right_arm",),
-    BodyPart.LEFT_HAND: ("left_ee", "left_hand"),
-    BodyPart.RIGHT_HAND: ("right_ee", "right_hand"),
-}
+_KEYS = {BodyPart.LEFT_ARM: ("left_arm",), BodyPart.RIGHT_ARM: ("right_arm",),
+         BodyPart.LEFT_HAND: ("left_ee", "left_hand"),
+         BodyPart.RIGHT_HAND: ("right_ee", "right_hand")}
+_KINDS = ("states", "actions")
+_NUMBER = (float, int)
+_ABSENT = object()
+#: Frames looked at to tell the hand type from the recorded end-effector length.
+_ROBOT_SAMPLE = 50
 DEFAULT_FPS = 30.0
 
 
-def is_unitree_episode(path: Path) -> bool:
-    """A folder holding ``data.json`` (or, pre-v1.3 while recording, only ``colors/``)."""
-    return path.is_dir() and (path / DATA_FILE).is_file()
+def is_unitree_episode(path: Path | str) -> bool:
+    """A folder holding a ``data.json`` file."""
+    try:
+        return Path(path).is_dir() and (Path(path) / DATA_FILE).is_file()
+    except OSError:
+        return False
 
 
-def _qpos(group: Any, keys: tuple[str, ...]) -> list[Any] | None:
-    """The ``qpos`` list of the first present key, or None if absent/malformed."""
-    if not isinstance(group, dict):
-        return None
-    for k in keys:
-        if k in group:
-            v = group[k]
-            if v is None:
-                return []
-            q = v.get("qpos") if isinstance(v, dict) else None
-            return q if isinstance(q, list) else None
-    return None
+def _qpos(group: dict[str, Any], keys: tuple[str, ...]) -> Any:
+    """The ``qpos`` value of the first present key (``[]`` for a null part), else None."""
+    v = group.get(keys[0], _ABSENT)
+    if v is _ABSENT and len(keys) > 1:
+        v = group.get(keys[1], _ABSENT)
+    if v is None:
+        return []
+    return v.get("qpos") if type(v) is dict else None
+
+
+def _to_array(qs: list[Any], k: int) -> tuple[np.ndarray, np.ndarray]:
+    """(values (m, k) with NaN rows where invalid, valid mask (m,)) for ``qpos`` values.
+
+    A value is valid when it is a list of exactly ``k`` JSON numbers (not booleans,
+    strings or nulls). The common all-valid case costs one type scan and one array call.
+    """
+    m = len(qs)
+    ok = [type(q) is list and len(q) == k for q in qs]
+    flat = list(chain.from_iterable(compress(qs, ok)))
+    if not set(map(type, flat)).issubset(_NUMBER):
+        ok = [o and all(type(x) in _NUMBER for x in q) for q, o in zip(qs, ok, strict=True)]
+        flat = list(chain.from_iterable(compress(qs, ok)))
+    mask = np.asarray(ok, dtype=bool)
+    out = np.full((m, k), np.nan)
+    try:
+        out[mask] = np.asarray(flat, dtype=np.float64).reshape(-1, k)
+    except OverflowError:  # an integer beyond float range: convert row by row
+        for i in np.flatnonzero(mask):
+            try:
+                out[i] = np.asarray(qs[i], dtype=np.float64)
+            except OverflowError:
+                mask[i] = False
+    return out, mask
 
 
 @dataclass
@@ -69,150 +102,177 @@ class FrameRows:
 
     robot: RobotProfile | None = None
     robot_hint: str | None = None
+    path: Path = Path(DATA_FILE)
     idx: list[int] = field(default_factory=list)
-    state_rows: list[np.ndarray] = field(default_factory=list)
-    command_rows: list[np.ndarray] = field(default_factory=list)
     colors: list[dict[str, str]] = field(default_factory=list)
     bad: Counter[str] = field(default_factory=Counter)
+    nonfinite: Counter[str] = field(default_factory=Counter)
     notes: list[str] = field(default_factory=list)
     dropped_order: int = 0
+    not_objects: int = 0
+    hand_key: str = "ee"
+    _state: list[np.ndarray] = field(default_factory=list)
+    _command: list[np.ndarray] = field(default_factory=list)
     _pending: list[dict[str, Any]] = field(default_factory=list)
 
+    def arrays(self) -> tuple[np.ndarray, np.ndarray]:
+        """New (N, D) state and command arrays of every frame added so far."""
+        if not self._state:
+            return np.zeros((0, 0)), np.zeros((0, 0))
+        for chunks in (self._state, self._command):
+            chunks[:] = [np.concatenate(chunks)] if len(chunks) > 1 else chunks
+        return self._state[0].copy(), self._command[0].copy()
+
+    @staticmethod
+    def _hand_lengths(frame: dict[str, Any]) -> list[int]:
+        groups = [g for g in map(frame.get, _KINDS) if isinstance(g, dict)]
+        return [len(q) for g in groups for p in HANDS if type(q := _qpos(g, _KEYS[p])) is list]
+
+    def _ready(self) -> bool:
+        """Enough frames to choose the robot: a frame whose four hand vectors agree."""
+        if len(self._pending) >= 5:
+            return True
+        return any(len(ls) == 4 and len(set(ls)) == 1
+                   for ls in map(self._hand_lengths, self._pending))
+
     def _choose_robot(self, frames: list[dict[str, Any]]) -> None:
-        lengths = Counter()
-        for fr in frames[:50]:
-            for kind in ("states", "actions"):
-                for part in (BodyPart.LEFT_HAND, BodyPart.RIGHT_HAND):
-                    q = _qpos(fr.get(kind), _KEYS[part])
-                    if q is not None:
-                        lengths[len(q)] += 1
+        lengths: Counter[int] = Counter()
+        for fr in frames[:_ROBOT_SAMPLE]:
+            lengths.update(self._hand_lengths(fr))
+            if any(isinstance(g, dict) and "left_hand" in g and "left_ee" not in g
+                   for g in map(fr.get, _KINDS)):
+                self.hand_key = "hand"
         n = lengths.most_common(1)[0][0] if lengths else 0
         try:
             self.robot = profile_for_ee_length(n, self.robot_hint)
         except (ValueError, KeyError) as e:
-            raise EpisodeReadError("data.json", str(e)) from None
+            raise EpisodeReadError(self.path, str(e).strip("'\"")) from None
         if self.robot_hint is None and n == 6:
             self.notes.append("6 hand values per side: Inspire assumed (set robot = "
                               "\"g1_brainco\" in the task file for BrainCo hands)")
 
-    def add(self, frames: list[dict[str, Any]]) -> int:
-        """Convert frames; returns how many rows were added."""
-        if not frames:
+    def add(self, frames: list[Any]) -> int:
+        """Convert frames (data entries); returns how many rows were added."""
+        objs = [f for f in frames if isinstance(f, dict)]
+        self.not_objects += len(frames) - len(objs)
+        if not objs:
             return 0
         if self.robot is None:
-            self._pending.extend(frames)
-            if len(self._pending) < 5 and not any(
-                    _qpos(f.get("states"), _KEYS[BodyPart.LEFT_ARM]) for f in self._pending):
+            self._pending.extend(objs)
+            if not self._ready():
                 return 0
-            frames, self._pending = self._pending, []
-            self._choose_robot(frames)
-        assert self.robot is not None
-        sizes = self.robot.part_sizes()
-        added = 0
+            objs, self._pending = self._pending, []
+            self._choose_robot(objs)
+        return self._convert(objs)
+
+    def _accept(self, frames: list[dict[str, Any]]) -> list[dict[str, Any]]:
+        """Frames in increasing ``idx`` order; a missing idx continues the sequence."""
+        kept = []
+        last = self.idx[-1] if self.idx else None
         for fr in frames:
-            raw_idx = fr.get("idx")
-            if isinstance(raw_idx, bool) or not isinstance(raw_idx, int):
+            i = fr.get("idx")
+            if type(i) is not int:
                 self.bad["idx"] += 1
-                raw_idx = (self.idx[-1] + 1) if self.idx else 0
-            if self.idx and raw_idx <= self.idx[-1]:
+                i = 0 if last is None else last + 1
+            if last is not None and i <= last:
                 self.dropped_order += 1
                 continue
-            rows = []
-            for kind in ("states", "actions"):
-                row = np.full(self.robot.dim, np.nan)
-                col = 0
-                for part in PART_ORDER:
-                    k = sizes[part]
-                    if k == 0:
-                        continue
-                    q = _qpos(fr.get(kind), _KEYS[part])
-                    if q is None or len(q) != k:
-                        self.bad[f"{kind}.{_KEYS[part][0]}.qpos"] += 1
-                    else:
-                        try:
-                            row[col:col + k] = np.asarray(q, dtype=np.float64)
-                        except (TypeError, ValueError):
-                            self.bad[f"{kind}.{_KEYS[part][0]}.qpos"] += 1
-                    col += k
-                rows.append(row)
-            colors = fr.get("colors")
-            self.colors.append({str(c): p for c, p in colors.items() if isinstance(p, str)}
-                               if isinstance(colors, dict) else {})
-            self.idx.append(raw_idx)
-            self.state_rows.append(rows[0])
-            self.command_rows.append(rows[1])
-            added += 1
-        return added
+            self.idx.append(i)
+            kept.append(fr)
+            last = i
+        return kept
+
+    def _convert(self, frames: list[dict[str, Any]]) -> int:
+        assert self.robot is not None
+        frames = self._accept(frames)
+        m = len(frames)
+        if not m:
+            return 0
+        sizes = self.robot.part_sizes()
+        for kind, chunks in (("states", self._state), ("actions", self._command)):
+            out = np.full((m, self.robot.dim), np.nan)
+            groups = [fr.get(kind) for fr in frames]
+            present = [isinstance(g, dict) for g in groups]
+            if not all(present):
+                self.bad[kind] += present.count(False)
+                groups = [g if p else {} for g, p in zip(groups, present, strict=True)]
+            col = 0
+            for part in PART_ORDER:
+                k = sizes[part]
+                if not k:
+                    continue
+                keys = _KEYS[part]
+                vals, ok = _to_array([_qpos(g, keys) for g in groups], k)
+                out[:, col:col + k] = vals
+                name = f"{kind}.{keys[-1] if self.hand_key == 'hand' else keys[0]}.qpos"
+                self.bad[name] += int(np.count_nonzero(~ok & np.asarray(present)))
+                self.nonfinite[name] += int(np.count_nonzero(~np.isfinite(vals[ok]).all(axis=1)))
+                col += k
+            chunks.append(out)
+        for fr in frames:
+            c = fr.get("colors")
+            self.colors.append({str(cam): p for cam, p in c.items() if isinstance(p, str)}
+                               if isinstance(c, dict) else {})
+        return m
 
     def flush(self) -> None:
         """Decide the robot from whatever frames are pending (end of input)."""
         if self._pending:
             frames, self._pending = self._pending, []
             self._choose_robot(frames)
-            self.add(frames)
+            self._convert(frames)
 
     def warnings(self) -> list[str]:
         out = list(self.notes)
-        gaps = np.diff(np.asarray(self.idx)) - 1 if len(self.idx) > 1 else np.zeros(0)
-        missing = int(gaps[gaps > 0].sum()) if gaps.size else 0
-        if missing:
+        gaps = np.diff(self.idx) - 1 if len(self.idx) > 1 else np.zeros(0, dtype=np.int64)
+        if missing := int(gaps[gaps > 0].sum()):
             out.append(f"dropped frames: {missing} missing idx values in "
                        f"{int((gaps > 0).sum())} gaps (time kept as idx / fps)")
         if self.idx and self.idx[0] != 0:
             out.append(f"first frame has idx {self.idx[0]}, not 0")
         if self.dropped_order:
-            out.append(f"{self.dropped_order} frames with a repeated or decreasing idx "
-                       "were ignored")
-        for key, n in sorted(self.bad.items()):
-            out.append(f"{n} frames with a missing or malformed {key} (values set to NaN)")
-        if self.state_rows:
-            st = np.vstack(self.state_rows)
-            cm = np.vstack(self.command_rows)
-            for name, arr in (("state", st), ("command", cm)):
-                nonfinite = ~np.isfinite(arr)
-                if nonfinite.any() and not self.bad:
-                    out.append(f"{int(nonfinite.any(axis=1).sum())} frames with NaN or "
-                               f"infinite {name} values")
+            out.append(f"{self.dropped_order} frames with a repeated or decreasing idx ignored")
+        if self.not_objects:
+            out.append(f"{self.not_objects} data entries are not frame objects; skipped")
+        for key, n in sorted((+self.bad).items()):
+            what = "idx (numbered in sequence)" if key == "idx" else f"{key} (values set to NaN)"
+            out.append(f"{n} frames with a missing or malformed {what}")
+        for key, n in sorted((+self.nonfinite).items()):
+            out.append(f"{n} frames with NaN or infinite values in {key}")
         return out
 
 
 def _fps(header: dict[str, Any], notes: list[str]) -> float:
     info = header.get("info")
-    fps = None
-    if isinstance(info, dict) and isinstance(info.get("image"), dict):
-        fps = info["image"].get("fps")
-    if isinstance(fps, int | float) and not isinstance(fps, bool) and math.isfinite(fps) \
-            and fps > 0:
+    image = info.get("image") if isinstance(info, dict) else None
+    fps = image.get("fps") if isinstance(image, dict) else None
+    if type(fps) in _NUMBER and math.isfinite(fps) and fps > 0:
         return float(fps)
     notes.append(f"info.image.fps missing or invalid ({fps!r}): {DEFAULT_FPS:g} Hz assumed")
     return DEFAULT_FPS
-
-
-def _task_text(header: dict[str, Any]) -> str | None:
-    text = header.get("text")
-    if isinstance(text, dict) and isinstance(text.get("goal"), str):
-        return text["goal"]
-    return None
 
 
 def _build(folder: Path, header: dict[str, Any], rows: FrameRows,
            status: EpisodeStatus, extra: list[str]) -> Episode:
     rows.flush()
     if rows.robot is None or not rows.idx:
-        raise EpisodeReadError(folder / DATA_FILE, "holds no complete frame")
+        why = f" ({'; '.join(extra)})" if extra else ""
+        raise EpisodeReadError(folder / DATA_FILE, "holds no complete frame" + why)
     notes: list[str] = []
     fps = _fps(header, notes)
     idx = np.asarray(rows.idx, dtype=np.float64)
     t = (idx - idx[0]) / fps
     warnings = notes + extra + rows.warnings()
     frames = _camera_sources(folder, rows, t, warnings)
+    info, text = header.get("info"), header.get("text")
+    goal = text.get("goal") if isinstance(text, dict) else None
+    state, command = rows.arrays()
     ep = Episode(id=folder.name, path=folder, source_format=SourceFormat.UNITREE_JSON,
-                 robot=rows.robot, fps=fps, t=t, state=np.vstack(rows.state_rows),
-                 command=np.vstack(rows.command_rows), status=status, frames=frames,
-                 task_text=_task_text(header),
-                 meta={"idx0": int(rows.idx[0]), "text": header.get("text"),
-                       "version": (header.get("info") or {}).get("version")
-                       if isinstance(header.get("info"), dict) else None})
+                 robot=rows.robot, fps=fps, t=t, state=state, command=command,
+                 status=status, frames=frames,
+                 task_text=goal if isinstance(goal, str) else None,
+                 meta={"idx0": int(rows.idx[0]), "text": text,
+                       "version": info.get("version") if isinstance(info, dict) else None})
     for w in warnings:
         ep.warn(w)
     return ep
@@ -221,39 +281,50 @@ def _build(folder: Path, header: dict[str, Any], rows: FrameRows,
 def _camera_sources(folder: Path, rows: FrameRows, t: np.ndarray,
                     warnings: list[str]) -> dict[str, JpegFrames]:
     """Group image references per camera; check existence with one directory listing."""
+    colors_dir = folder / "colors"
     try:
-        present = set(os.listdir(folder / "colors"))
+        present = set(os.listdir(colors_dir))
     except OSError:
         present = set()
-    per_cam: dict[str, tuple[list[float], list[Path]]] = {}
+    per_cam: dict[str, tuple[list[float], list[str]]] = {}
     missing: Counter[str] = Counter()
-    for ti, colors in zip(t, rows.colors, strict=True):
+    for ti, colors in zip(t.tolist(), rows.colors, strict=True):
         for cam, rel in colors.items():
             name = rel.replace("\\", "/").rsplit("/", 1)[-1]
             if name not in present:
                 missing[cam] += 1
                 continue
-            ts, ps = per_cam.setdefault(cam, ([], []))
-            ts.append(float(ti))
-            ps.append(folder / "colors" / name)
+            ts, names = per_cam.setdefault(cam, ([], []))
+            ts.append(ti)
+            names.append(name)
     for cam, n in sorted(missing.items()):
         warnings.append(f"camera {cam}: {n} referenced images are missing")
     if not per_cam and not missing:
         warnings.append("no camera images recorded")
-    return {cam: JpegFrames(cam, np.asarray(ts), ps) for cam, (ts, ps) in sorted(per_cam.items())}
+    return {cam: JpegFrames(cam, np.asarray(ts), directory=colors_dir, names=names)
+            for cam, (ts, names) in sorted(per_cam.items())}
+
+
+def _mode(path: Path, missing: EpisodeReadError) -> int:
+    try:
+        return path.stat().st_mode
+    except FileNotFoundError:
+        raise missing from None
+    except OSError as e:  # a symlink loop, a folder that cannot be searched
+        raise EpisodeReadError(path, f"cannot be opened ({e.strerror or e})") from None
 
 
 def _check_folder(folder: Path) -> Path:
-    data = folder / DATA_FILE
-    if not folder.exists():
-        raise EpisodeReadError(folder, "no such episode folder")
-    if not folder.is_dir():
+    """The folder's data.json, or an EpisodeReadError saying why there is none."""
+    if not stat.S_ISDIR(_mode(folder, EpisodeReadError(folder, "no such episode folder"))):
         raise EpisodeReadError(folder, "is not a folder")
-    if data.is_dir():
+    data = folder / DATA_FILE
+    mode = _mode(data, EpisodeReadError(folder, "holds no data.json (not an episode, or a "
+                                                "pre-v1.3 recording still being recorded)"))
+    if stat.S_ISDIR(mode):
         raise EpisodeReadError(data, "is a directory, not a file")
-    if not data.exists():
-        raise EpisodeReadError(folder, "holds no data.json (not an episode, or a pre-v1.3 "
-                                       "recording that is still being recorded)")
+    if not stat.S_ISREG(mode):
+        raise EpisodeReadError(data, "is not a regular file")
     return data
 
 
@@ -273,25 +344,24 @@ def read_unitree_episode(folder: Path | str, robot: str | None = None,
         raise EpisodeReadError(data, f"cannot be read ({e.strerror or e})") from None
     if not raw.strip():
         raise EpisodeReadError(data, "is empty")
-    doc: Any = None
     try:
         doc = orjson.loads(raw)
     except orjson.JSONDecodeError:
         doc = None  # NaN literals (stdlib json writes them) or an unterminated file
+    rows = FrameRows(robot_hint=robot, path=data)
     if isinstance(doc, dict) and isinstance(doc.get("data"), list):
-        rows = FrameRows(robot_hint=robot)
-        rows.add([f for f in doc["data"] if isinstance(f, dict)])
-        extra = []
-        if len(rows.idx) + rows.dropped_order < len(doc["data"]):
-            extra.append("some data entries are not frame objects; skipped")
-        return _build(folder, doc, rows, EpisodeStatus.COMPLETE, extra)
-    live = UnitreeLiveReader(folder, robot=robot)
-    live.poll()
-    ep = live.episode()
-    if ep.status is EpisodeStatus.RECORDING:
-        ep.status = unterminated
-        ep.warn(f"data.json is unterminated: read {ep.n_frames} complete frames "
-                f"({'recorder killed' if unterminated is EpisodeStatus.ABORTED else 'still recording'})")
+        rows.add(doc["data"])
+        return _build(folder, doc, rows, EpisodeStatus.COMPLETE, [])
+    tail = DataJsonTail(data)
+    rows.add(tail.feed(raw))
+    ep = _build(folder, tail.header, rows,
+                EpisodeStatus.COMPLETE if tail.terminated else unterminated, tail.problems)
+    if not tail.terminated:
+        cause = "recorder killed" if unterminated is EpisodeStatus.ABORTED else "still recording"
+        ep.warn(f"data.json is unterminated: read {ep.n_frames} complete frames ({cause})")
+        if tail.pending_chars:
+            ep.warn(f"data.json ends with {tail.pending_chars} characters that do not "
+                    "form a complete frame (ignored)")
     return ep
 
 
@@ -305,8 +375,9 @@ class UnitreeLiveReader:
 
     def __init__(self, folder: Path | str, robot: str | None = None) -> None:
         self.folder = Path(folder)
-        self.tail = DataJsonTail(_check_folder(self.folder))
-        self.rows = FrameRows(robot_hint=robot)
+        data = _check_folder(self.folder)
+        self.tail = DataJsonTail(data)
+        self.rows = FrameRows(robot_hint=robot, path=data)
 
     def poll(self) -> int:
         try:
@@ -326,4 +397,3 @@ class UnitreeLiveReader:
     def episode(self) -> Episode:
         status = EpisodeStatus.COMPLETE if self.tail.terminated else EpisodeStatus.RECORDING
         return _build(self.folder, self.tail.header, self.rows, status, list(self.tail.problems))
-
