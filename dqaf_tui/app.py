@@ -1,0 +1,295 @@
+"""The operator TUI (``dqaf-tui watch DIR``): the queue, the live recording, each episode.
+
+The app owns the engine (watcher and analysis, on their own threads) and the queue
+model; screens display the model and forward keys here. Engine events arrive through
+the :class:`~dqaf_tui.screens.bridge.EngineBridge` as messages on the UI thread. The
+store is read and written off the UI thread (``asyncio.to_thread``), one refresh at a
+time so newer reads are never overtaken by older ones, and decisions in the order the
+operator made them.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import threading
+from dataclasses import replace
+from pathlib import Path
+from typing import Any, ClassVar
+
+from textual import work
+from textual.app import App
+from textual.reactive import reactive
+from textual.screen import ModalScreen, Screen
+
+from dqaf_tui import keymap as k
+from dqaf_tui.screens.bridge import EngineBridge
+from dqaf_tui.screens.commands import StationCommands
+from dqaf_tui.screens.dialogs import OperatorPrompt, RedoReasonPrompt
+from dqaf_tui.screens.episode import EpisodeScreen
+from dqaf_tui.screens.help import HelpScreen, key_rows
+from dqaf_tui.screens.messages import EngineEvent, LiveChanged, LiveTick, RowsChanged
+from dqaf_tui.screens.queue import QueueScreen
+from dqaf_tui.screens.queue_model import QueueModel, load_rows
+from dqaf_tui.screens.startup import EngineFactory, Started, decision_counts, open_engine
+from dqaf_tui.screens.station import DetailReader, EpisodeDetail
+from dqaf_tui.widgets.frame_view import warm_up
+from dqaf_tui.widgets.status_bar import StatusInfo
+
+DONE = {"accept": "accepted", "redo": "marked for redo (kept on disk)", "undo": "undone"}
+
+
+class DqafApp(App[int]):
+    """The operator station (see module docstring)."""
+
+    CSS_PATH = "app.tcss"
+    TITLE = "dqaf-tui"
+    BINDINGS: ClassVar = [
+        k.binding(k.HELP, "help", "Help"),
+        k.binding(k.QUIT, "quit", "Quit"),
+        k.binding(k.PALETTE, "command_palette", "Commands", show=False, priority=True),
+    ]
+    COMMANDS = App.COMMANDS | {StationCommands}
+    HORIZONTAL_BREAKPOINTS: ClassVar = [(0, "-narrow"), (110, "-wide")]
+
+    status: reactive[StatusInfo] = reactive(StatusInfo)
+
+    def __init__(self, root: Path, session: Any, operator: str | None = None,
+                 state_dir: Path | None = None, auto_open: bool = True,
+                 engine_factory: EngineFactory | None = None,
+                 keys: k.LoadedKeymap | None = None) -> None:
+        super().__init__()
+        self.root, self.session, self.state_dir = Path(root), session, state_dir
+        self.operator = operator or getattr(session, "operator", None)
+        self.auto_open = auto_open
+        self._factory = engine_factory
+        self._keys = keys
+        self.keys_in_use = dict(k.DEFAULT_KEYS)
+        self.engine: Any = None
+        self.bridge = EngineBridge(self)
+        self.model = QueueModel()
+        self.plan: list[str] = []
+        self._dirty: set[str] = set()
+        self._refreshing = False
+        self._to_open: set[str] = set()
+        self._shown: dict[str, int] = {}
+        self._details = DetailReader()
+        self._decide_lock = asyncio.Lock()
+        self._stopped = threading.Event()
+
+    def get_default_screen(self) -> Screen[Any]:
+        return QueueScreen()
+
+    def on_mount(self) -> None:
+        loaded = self._keys if self._keys is not None else k.load_keymap()
+        self.set_keymap(loaded.keys)
+        self.keys_in_use = {**k.DEFAULT_KEYS, **loaded.keys}
+        for problem in loaded.problems:
+            self.notify(problem, title="key bindings", severity="warning", timeout=10)
+        self.status = StatusInfo(root=str(self.root), operator=self.operator or "")
+        if self.operator:
+            self._start_engine()
+        else:
+            self.push_screen(OperatorPrompt(), self._operator_given)
+
+    def _operator_given(self, name: str | None) -> None:
+        self.operator = name
+        if hasattr(self.session, "operator"):
+            self.session.operator = name
+        self._set_status(operator=name or "")
+        self._start_engine()
+
+    def _set_status(self, **changes: Any) -> None:
+        self.status = StatusInfo(**{**self.status.__dict__, **changes})
+
+    # ---- the engine -------------------------------------------------------------
+
+    @work(thread=True, group="engine", exit_on_error=False)
+    def _start_engine(self) -> None:
+        try:
+            started = open_engine(self._factory, self.root, self.session, self.state_dir,
+                                  self.bridge.on_event, self.operator)
+            self.call_from_thread(self._engine_ready, started)
+            started.engine.start()
+        except Exception as exc:  # no store, no folder, no engine: say so, do not crash
+            self.call_from_thread(self._engine_failed, str(exc))
+            return
+        with contextlib.suppress(ImportError):  # no frames then; the frame view says so
+            warm_up()
+
+    def _engine_ready(self, started: Started) -> None:
+        self.engine, self.plan = started.engine, started.plan
+        for row in started.rows.values():
+            self.model.put(row)
+        for problem in started.problems:
+            self.notify(problem, title="task", severity="error", timeout=15)
+        self._set_status(task=started.task, **started.counts,
+                         backends=str(getattr(self.engine, "backends_status", "")))
+        self._broadcast(RowsChanged(frozenset(started.rows)))
+
+    def _engine_failed(self, message: str) -> None:
+        self._set_status(backends="engine stopped")
+        self.notify(message, title="cannot watch", severity="error", timeout=30)
+
+    def _broadcast(self, message: RowsChanged | LiveChanged) -> None:
+        """Tell every screen in the stack (each gets its own copy of the message)."""
+        for screen in self.screen_stack:
+            screen.post_message(replace(message))
+
+    def on_engine_event(self, message: EngineEvent) -> None:
+        done = self.model.apply(message.event)
+        if done.backends is not None:
+            status = getattr(self.engine, "backends_status", "") or done.backends
+            self._set_status(backends=str(status))
+        if done.notice is not None:
+            text, title, severity = done.notice
+            self.notify(text, title=title, severity=severity,  # type: ignore[arg-type]
+                        timeout=15 if severity == "error" else 5)
+        if done.key is None:
+            return
+        if done.live_only:
+            self._broadcast(LiveChanged(frozenset({done.key})))
+            return
+        if done.assessed and self.auto_open:
+            self._to_open.add(done.key)
+        self._broadcast(RowsChanged(frozenset({done.key})))
+        self._refresh({done.key})
+        self._set_live_status()
+
+    def on_live_tick(self, message: LiveTick) -> None:
+        live = self.bridge.take_live()
+        unknown = self.model.add_live(live)
+        self._set_live_status()
+        if unknown:
+            self._broadcast(RowsChanged(frozenset(unknown)))
+            self._refresh(unknown)
+        self._broadcast(LiveChanged(frozenset(live)))
+
+    def _set_live_status(self) -> None:
+        key = self.model.recording()
+        text = ""
+        if key is not None:
+            u = self.model.live[key]
+            text = f"{key} {u.duration_s:.0f}s" + ("" if u.progress is None
+                                                    else f" {u.progress:.0f}%")
+        if text != self.status.live:
+            self._set_status(live=text)
+
+    # ---- reading the store ------------------------------------------------------
+
+    def _refresh(self, keys: set[str]) -> None:
+        self._dirty |= keys
+        if not self._refreshing and self.engine is not None:
+            self._refreshing = True
+            self.run_worker(self._refresh_loop(), group="refresh", exit_on_error=False)
+
+    async def _refresh_loop(self) -> None:
+        try:
+            while self._dirty:
+                keys, self._dirty = self._dirty, set()
+                rows = await asyncio.to_thread(load_rows, self.engine.store, keys)
+                for row in rows.values():
+                    self.model.put(row)
+                counts = await asyncio.to_thread(decision_counts, self.engine.store,
+                                                 self.operator)
+                self._set_status(**counts)
+                self._broadcast(RowsChanged(frozenset(keys)))
+                for key in sorted(self._to_open & {r.key for r in rows.values() if r.assessed}):
+                    self._to_open.discard(key)
+                    self._auto_open(key)
+        finally:
+            self._refreshing = False
+
+    async def load_detail(self, key: str) -> EpisodeDetail | None:
+        if self.engine is None:
+            return None
+        return await asyncio.to_thread(self._details.read, self.engine.store, key)
+
+    # ---- navigation -------------------------------------------------------------
+
+    def open_episode(self, key: str) -> None:
+        if isinstance(self.screen, EpisodeScreen):
+            self.screen.show_key(key)
+        elif isinstance(self.screen, QueueScreen):
+            self.push_screen(EpisodeScreen(key))
+
+    def open_latest(self) -> None:
+        key = self.model.latest_assessed()
+        if key is None:
+            self.notify("no assessed episode yet", timeout=3)
+        else:
+            self.open_episode(key)
+
+    def _auto_open(self, key: str) -> None:
+        """Open a fresh assessment unless the operator is busy (a dialog, or an
+        undecided episode on screen): then only say it is ready."""
+        screen = self.screen
+        busy = isinstance(screen, ModalScreen) or (
+            isinstance(screen, EpisodeScreen) and screen.key != key
+            and screen.detail is not None and screen.detail.assessment is not None
+            and not screen.detail.row.decision)
+        if busy:
+            self.notify(f"{key} is assessed: {self.keys_in_use[k.OPEN_LATEST]} opens it",
+                        timeout=5)
+        else:
+            self.open_episode(key)
+
+    def feedback_displayed(self, key: str, assessment_id: int) -> None:
+        self._shown[key] = assessment_id
+
+    def action_help(self) -> None:
+        if not isinstance(self.screen, ModalScreen):
+            self.push_screen(HelpScreen(self.screen.TITLE or "", key_rows(self.screen)))
+
+    # ---- decisions --------------------------------------------------------------
+
+    def decide(self, key: str, action: str) -> None:
+        if self.engine is None or not self.operator:
+            self.notify("not ready: no engine or operator yet", severity="warning")
+        elif action == "redo":
+            self.push_screen(RedoReasonPrompt(key),
+                             lambda reason: None if reason is None
+                             else self._record(key, "redo", reason or None))
+        else:
+            self._record(key, action)
+
+    @work(group="decide", exit_on_error=False)
+    async def _record(self, key: str, action: str, reason: str | None = None) -> None:
+        row = self.model.rows.get(key)
+        shown = row is not None and row.assessment_id is not None \
+            and self._shown.get(key) == row.assessment_id
+        async with self._decide_lock:
+            try:
+                await asyncio.to_thread(self.engine.decide, key, action, self.operator,
+                                        reason=reason, feedback_shown=shown)
+            except Exception as exc:  # nothing to undo, a store error: tell, never crash
+                self.notify(str(exc), title=f"{action} {key}", severity="warning")
+                return
+        self.notify(f"{key} {DONE.get(action, action)}", timeout=3)
+        self._refresh({key})
+
+    # ---- shutting down ----------------------------------------------------------
+
+    async def action_quit(self) -> None:
+        await asyncio.to_thread(self._stop_engine)
+        self.exit(0)
+
+    def _stop_engine(self) -> None:
+        self.bridge.close()
+        if self.engine is not None and not self._stopped.is_set():
+            self._stopped.set()
+            self.engine.stop()
+
+    def on_unmount(self) -> None:
+        self._stop_engine()
+
+
+def run_app(root: Path, session: Any, operator: str | None, state_dir: Path | None,
+            auto_open: bool = True, engine_factory: EngineFactory | None = None) -> int:
+    """Run the operator TUI on the recordings under ``root`` until the operator quits.
+
+    ``engine_factory`` builds the engine (default: ``dqaf_tui.watch.engine.Engine``)
+    with the engine's constructor arguments. Returns the exit status."""
+    app = DqafApp(root, session, operator, state_dir, auto_open, engine_factory)
+    app.run()
+    return app.return_code if app.return_code is not None else 0

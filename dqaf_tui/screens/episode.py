@@ -1,0 +1,175 @@
+"""The episode screen: one assessment in full, and the keys to decide on it.
+
+Top: score, verdict, error counts, decision. Then the feedback (what / where / what to
+change), the semantic progress trace with its subtask bands, the telemetry per segment
+against thresholds, and the evidence table whose selected row shows its detail and
+camera frame. On a wide terminal the evidence sits in a right-hand column.
+
+Thin: the detail is loaded by the station off the UI thread; decisions are forwarded
+to it. Accept and redo are enabled only while an assessment is on screen.
+"""
+
+from __future__ import annotations
+
+from typing import ClassVar, cast
+
+from textual import on, work
+from textual.app import ComposeResult
+from textual.containers import Vertical, VerticalScroll
+from textual.screen import Screen
+from textual.widgets import Footer
+
+from dqaf_tui import keymap as k
+from dqaf_tui.report import Assessment
+from dqaf_tui.screens.messages import RowsChanged
+from dqaf_tui.screens.station import EpisodeDetail, Station
+from dqaf_tui.widgets.evidence_detail import EvidenceDetail
+from dqaf_tui.widgets.evidence_table import EvidenceTable
+from dqaf_tui.widgets.feedback_panel import FeedbackPanel
+from dqaf_tui.widgets.metric_rows import MetricRows
+from dqaf_tui.widgets.progress_trace import ProgressTrace
+from dqaf_tui.widgets.score_header import ScoreHeader
+from dqaf_tui.widgets.status_bar import StatusBar
+
+
+def trace_title(a: Assessment) -> str:
+    source = a.provenance.semantic_backend
+    done = {True: "plan completed", False: "plan not completed", None: ""}[a.plan_completed]
+    return " · ".join(p for p in ("Semantic progress", source, done) if p)
+
+
+class EpisodeScreen(Screen[None]):
+    """One episode's assessment (see module docstring)."""
+
+    TITLE = "Episode"
+    BINDINGS: ClassVar = [
+        k.binding(k.ACCEPT, "accept", "Accept"),
+        k.binding(k.REDO, "redo", "Redo"),
+        k.binding(k.UNDO, "undo", "Undo"),
+        k.binding(k.NEXT, "next", "Next"),
+        k.binding(k.PREVIOUS, "previous", "Prev"),
+        k.binding(k.BACK, "back", "Back"),
+    ]
+
+    def __init__(self, key: str) -> None:
+        super().__init__()
+        self.key = key
+        self.detail: EpisodeDetail | None = None
+        self._binding_state: tuple[bool, bool] = (False, False)
+
+    @property
+    def station(self) -> Station:
+        return cast(Station, self.app)
+
+    @property
+    def assessment(self) -> Assessment | None:
+        return None if self.detail is None else self.detail.assessment
+
+    def compose(self) -> ComposeResult:
+        yield ScoreHeader(id="score")
+        with VerticalScroll(id="episode-body"):
+            with Vertical(id="episode-main"):
+                yield FeedbackPanel(id="feedback", classes="section")
+                yield ProgressTrace(id="trace", classes="section")
+                yield MetricRows(id="metrics", classes="section")
+            with Vertical(id="episode-side"):
+                yield EvidenceTable(id="evidence", classes="section")
+                yield EvidenceDetail(id="evidence-detail")
+        yield StatusBar()
+        yield Footer()
+
+    def on_mount(self) -> None:
+        self.query_one("#feedback").border_title = "Feedback"
+        self.query_one("#metrics").border_title = "Telemetry per segment (value / threshold)"
+        self.query_one("#evidence").border_title = "Evidence"
+        self.query_one(ScoreHeader).show(self.key, None, "loading")
+        self.load(self.key)
+
+    # ---- loading and drawing ----------------------------------------------------
+
+    @work(exclusive=True, group="detail", exit_on_error=False)
+    async def load(self, key: str) -> None:
+        detail = await self.station.load_detail(key)
+        if detail is not None:
+            self.show(detail)
+
+    def show(self, detail: EpisodeDetail) -> None:
+        """Draw ``detail``; a new assessment redraws everything, the same one only
+        the header (a decision changed)."""
+        same = (self.detail is not None and self.detail.row.key == detail.row.key
+                and self.detail.row.assessment_id == detail.row.assessment_id)
+        self.detail = detail
+        self.key = detail.row.key
+        row, a = detail.row, detail.assessment
+        self.query_one(ScoreHeader).show(row.key, a, detail.problem or row.state,
+                                         row.decision, row.decided_by)
+        if (a is not None, bool(row.decision)) != self._binding_state:
+            self._binding_state = (a is not None, bool(row.decision))
+            self.refresh_bindings()
+        if same:
+            return
+        self.query_one(FeedbackPanel).show(a)
+        trace = self.query_one(ProgressTrace)
+        if a is None:
+            trace.show([], 0.0, empty="no assessment yet")
+        else:
+            trace.border_title = trace_title(a)
+            trace.show([(u.t, u.progress) for u in a.semantic_trace], a.episode.duration_s,
+                       a.plan, [u.t for u in a.semantic_trace if u.anomaly])
+        self.query_one(MetricRows).show(a)
+        self.query_one(EvidenceTable).show(a)
+        self.query_one("#episode-body", VerticalScroll).scroll_home(animate=False)
+        if a is not None and row.assessment_id is not None:
+            assessment_id = row.assessment_id
+            self.call_after_refresh(self.station.feedback_displayed, row.key, assessment_id)
+
+    def on_rows_changed(self, message: RowsChanged) -> None:
+        if self.key in message.keys:
+            self.load(self.key)
+
+    @on(EvidenceTable.Selected)
+    def _evidence(self, event: EvidenceTable.Selected) -> None:
+        e = event.evidence
+        self.query_one(EvidenceDetail).show(self.assessment, e)
+        self.query_one(ProgressTrace).set_highlight(None if e is None else (e.t_start,
+                                                                            e.t_end))
+
+    # ---- actions ------------------------------------------------------------------
+
+    def check_action(self, action: str, parameters: tuple[object, ...]) -> bool | None:
+        if action in ("accept", "redo"):
+            return True if self.assessment is not None else None
+        if action == "undo":
+            return True if self.detail is not None and self.detail.row.decision else None
+        return True
+
+    def action_accept(self) -> None:
+        self.station.decide(self.key, "accept")
+
+    def action_redo(self) -> None:
+        self.station.decide(self.key, "redo")
+
+    def action_undo(self) -> None:
+        self.station.decide(self.key, "undo")
+
+    def action_next(self) -> None:
+        self._step(+1)
+
+    def action_previous(self) -> None:
+        self._step(-1)
+
+    def _step(self, step: int) -> None:
+        key = self.station.model.neighbour(self.key, step)
+        if key is None:
+            self.notify("no " + ("next" if step > 0 else "previous") + " episode",
+                        timeout=2)
+            return
+        self.show_key(key)
+
+    def show_key(self, key: str) -> None:
+        """Switch to episode ``key`` (its detail loads in the background)."""
+        self.key = key
+        self.load(key)
+
+    def action_back(self) -> None:
+        self.dismiss()

@@ -1,0 +1,60 @@
+"""Starting the engine for the app, off the UI thread: the task, the engine, the rows
+already in its store and today's decision counts."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from datetime import date
+from pathlib import Path
+from typing import Any
+
+from dqaf_tui.screens.queue_model import QueueRow, load_rows
+
+EngineFactory = Callable[..., Any]
+
+
+@dataclass
+class Started:
+    engine: Any
+    rows: dict[str, QueueRow]
+    task: str
+    plan: list[str]
+    counts: dict[str, int]
+    problems: list[str] = field(default_factory=list)
+
+
+def task_summary(session: Any, root: Path) -> tuple[str, list[str]]:
+    """(name, plan) of the task the session resolves for ``root`` ("task per folder"
+    when neither ``--task`` nor a task file above the recordings names one)."""
+    from dqaf_tui.task import find_task_file
+
+    if session.task_file is None and find_task_file(root) is None:
+        return "task per folder", []
+    task, _source = session.task_for(root)
+    return task.name, list(task.plan)
+
+
+def decision_counts(store: Any, operator: str | None) -> dict[str, int]:
+    """Today's accepted and redo counts of ``operator``, for the status bar."""
+    counts = store.decision_counts(date.today(), operator=operator)
+    return {"accepted": counts.get("accepted", 0), "redo": counts.get("redo", 0)}
+
+
+def open_engine(factory: EngineFactory | None, root: Path, session: Any,
+                state_dir: Path | None, on_event: Callable[[Any], None],
+                operator: str | None) -> Started:
+    """Build the engine (not started yet) and read what the UI shows first. A bad task
+    file is a problem to report, not a reason to stop watching; an engine that cannot
+    be built raises."""
+    problems = []
+    try:
+        task, plan = task_summary(session, root)
+    except Exception as exc:  # the task file's own message says what is wrong
+        task, plan = "task?", []
+        problems.append(str(exc))
+    if factory is None:
+        from dqaf_tui.watch.engine import Engine as factory
+    engine = factory(root, session, state_dir=state_dir, on_event=on_event)
+    return Started(engine, load_rows(engine.store), task, plan,
+                   decision_counts(engine.store, operator), problems)

@@ -1,0 +1,75 @@
+"""What the screens ask of the app: the queue model, decisions, navigation.
+
+Screens stay thin: they display what the station gives them and forward keys to it.
+The app implements this protocol (screens never import the app module).
+"""
+
+from __future__ import annotations
+
+import threading
+from collections import OrderedDict
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+from dqaf_tui.report import Assessment
+from dqaf_tui.screens.queue_model import QueueModel, QueueRow, load_row
+
+
+@dataclass(frozen=True)
+class EpisodeDetail:
+    """One episode as the episode screen shows it."""
+
+    row: QueueRow
+    assessment: Assessment | None
+    problem: str | None = None
+    """Why the assessment cannot be shown (unreadable report), when it cannot."""
+
+
+class DetailReader:
+    """Reads an episode's detail from the store (call it off the UI thread). Validated
+    reports are kept by assessment id (an assessment never changes), the newest
+    ``size`` of them, so stepping back and forth through the queue parses each once."""
+
+    def __init__(self, size: int = 32) -> None:
+        self._cache: OrderedDict[int, Assessment] = OrderedDict()
+        self._lock = threading.Lock()
+        self._size = size
+
+    def read(self, store: Any, key: str) -> EpisodeDetail | None:
+        row = load_row(store, key)
+        if row is None:
+            return None
+        if row.assessment_id is None or row.report is None:
+            return EpisodeDetail(row, None)
+        with self._lock:
+            a = self._cache.get(row.assessment_id)
+        if a is None:
+            try:
+                a = Assessment.model_validate(row.report)
+            except ValueError as exc:  # pydantic's ValidationError: a report we cannot show
+                return EpisodeDetail(row, None, f"unreadable report ({exc.__class__.__name__})")
+            with self._lock:
+                self._cache[row.assessment_id] = a
+                while len(self._cache) > self._size:
+                    self._cache.popitem(last=False)
+        return EpisodeDetail(row, a)
+
+
+class Station(Protocol):
+    model: QueueModel
+    plan: list[str]
+
+    def decide(self, key: str, action: str) -> None:
+        """Record ``action`` (accept, redo, undo) for ``key``; redo asks for a reason."""
+
+    def open_episode(self, key: str) -> None:
+        """Show the episode screen of ``key``."""
+
+    def open_latest(self) -> None:
+        """Show the newest assessed episode."""
+
+    async def load_detail(self, key: str) -> EpisodeDetail | None:
+        """The detail of ``key`` (read off the UI thread), None if unknown."""
+
+    def feedback_displayed(self, key: str, assessment_id: int) -> None:
+        """The episode screen has shown this assessment and its feedback."""

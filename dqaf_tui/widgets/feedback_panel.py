@@ -1,0 +1,55 @@
+"""The feedback: what went wrong, where (subtask and time window), and what to change.
+
+Each item is a short block, major items first, with the evidence ids it cites so the
+operator can find them in the evidence table.
+"""
+
+from __future__ import annotations
+
+from rich.console import Group
+from rich.text import Text
+from textual.widgets import Static
+
+from dqaf_tui.report import Assessment, FeedbackItem
+
+_MARK = {"major": ("MAJOR", "bold white on red"), "minor": ("minor", "black on yellow")}
+
+
+def _where(item: FeedbackItem, plan: list[str]) -> str:
+    where = f"{item.where.t_start:.1f}–{item.where.t_end:.1f} s"
+    k = item.where.subtask
+    if k is not None:
+        name = plan[k - 1] if 0 < k <= len(plan) else ""
+        where = f"subtask {k}" + (f" “{name}”" if name else "") + f", {where}"
+    return where
+
+
+def feedback_block(item: FeedbackItem, plan: list[str]) -> Text:
+    label, style = _MARK[item.severity]
+    text = Text()
+    text.append(f" {label} ", style=style)
+    text.append(" ")
+    text.append(item.what, style="bold")
+    text.append("\n  where  ", style="dim")
+    text.append(_where(item, plan))
+    if item.evidence:
+        text.append("  [" + ", ".join(item.evidence) + "]", style="dim")
+    text.append("\n  change ", style="dim")
+    text.append(item.change, style="bold green")
+    return text
+
+
+class FeedbackPanel(Static):
+    """The feedback items of one assessment (see module docstring)."""
+
+    def show(self, assessment: Assessment | None) -> None:
+        if assessment is None:
+            self.update(Text("no assessment yet", style="dim italic"))
+            return
+        items = sorted(assessment.feedback, key=lambda f: (f.severity != "major",
+                                                           f.where.t_start))
+        if not items:
+            self.update(Text("No feedback: nothing to change in this episode.",
+                             style="green"))
+            return
+        self.update(Group(*(feedback_block(f, assessment.plan) for f in items)))

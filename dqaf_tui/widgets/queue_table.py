@@ -1,0 +1,117 @@
+"""The queue: every episode of the watched tree, one row each.
+
+Rows come from the queue model in display order; :meth:`QueueTable.show` rebuilds the
+table and keeps the cursor on the same episode (or on the top row when it was there,
+so with newest-first order the cursor follows the latest episode). Live progress only
+rewrites the state cell of its row (:meth:`QueueTable.show_live`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import ClassVar
+
+from rich.text import Text
+from textual.binding import Binding
+from textual.widgets import DataTable
+
+from dqaf_tui.commands.summary import score_style
+from dqaf_tui.events import LiveUpdate
+from dqaf_tui.screens.queue_model import QueueRow
+
+COLUMNS = (("episode", "episode"), ("task", "task"), ("state", "state"), ("dur", "dur"),
+           ("score", "score"), ("verdict", "verdict"), ("M/m", "errors"), ("decision", "decision"))
+_STATE_STYLES = {"recording": "bold red", "analyzing": "cyan", "assessed": "green",
+                 "aborted": "yellow", "failed": "bold red", "complete": "", "discovered": "dim"}
+_DECISIONS = {"accept": ("✓ accept", "bold green"), "redo": ("↻ redo", "bold magenta")}
+
+
+def _cut(text: str, n: int) -> str:
+    return text if len(text) <= n else "…" + text[-(n - 1):]
+
+
+def progress_bar(fraction: float, cells: int = 5) -> str:
+    full = round(max(0.0, min(1.0, fraction)) * cells)
+    return "▰" * full + "▱" * (cells - full)
+
+
+def state_cell(row: QueueRow, live: LiveUpdate | None) -> Text:
+    if row.state == "recording" or (live is not None and row.state == "discovered"):
+        if live is not None and live.progress is not None:
+            return Text(f"● rec {progress_bar(live.progress / 100)} {live.progress:3.0f}%",
+                        style="bold red")
+        seconds = f" {live.duration_s:.0f}s" if live is not None else ""
+        return Text(f"● rec{seconds}", style="bold red")
+    if row.state == "analyzing":
+        return Text("◌ analyzing", style="cyan")
+    if row.state == "failed":
+        return Text("✗ failed", style="bold red")
+    return Text(row.state, style=_STATE_STYLES.get(row.state, ""))
+
+
+def row_cells(row: QueueRow, live: LiveUpdate | None, error: str | None) -> list[Text | str]:
+    duration = live.duration_s if live is not None else row.duration_s
+    dur = "" if duration is None else f"{duration:.1f}s"
+    score: Text | str = ""
+    if row.score is not None:
+        score = Text(f"{row.score:.1f}", style=f"bold {score_style(row.score)}")
+    problem = error or (row.reason if row.state in ("failed", "aborted") else None)
+    if problem and not row.assessed:
+        verdict: Text | str = Text(_cut(problem, 18), style="red")
+    elif row.verdict:
+        verdict = Text(row.verdict, style="green" if row.verdict == "pass" else "bold red")
+    else:
+        verdict = ""
+    errors = "" if row.major is None else f"{row.major}/{row.minor or 0}"
+    label, style = _DECISIONS.get(row.decision or "", ("", ""))
+    return [_cut(row.key, 24), _cut(row.task or "", 12), state_cell(row, live), dur, score,
+            verdict, errors, Text(label, style=style)]
+
+
+class QueueTable(DataTable[Text | str], inherit_bindings=False):
+    """The episodes of the queue (see module docstring).
+
+    The table moves its cursor but leaves ``enter`` to the screen's remappable
+    ``open`` binding (a mouse click still selects a row)."""
+
+    BINDINGS: ClassVar = [
+        Binding("up", "cursor_up", "Cursor up", show=False),
+        Binding("down", "cursor_down", "Cursor down", show=False),
+        Binding("pageup", "page_up", "Page up", show=False),
+        Binding("pagedown", "page_down", "Page down", show=False),
+        Binding("home", "scroll_top", "Top", show=False),
+        Binding("end", "scroll_bottom", "Bottom", show=False),
+    ]
+
+    def __init__(self, *, id: str | None = None) -> None:
+        super().__init__(id=id, cursor_type="row", zebra_stripes=True)
+        for label, key in COLUMNS:
+            self.add_column(label, key=key)
+
+    @property
+    def current_key(self) -> str | None:
+        """The episode under the cursor."""
+        if self.row_count == 0:
+            return None
+        try:
+            key = self.coordinate_to_cell_key(self.cursor_coordinate).row_key.value
+        except Exception:  # the cursor is past the rows during a rebuild
+            return None
+        return key
+
+    def show(self, rows: Sequence[QueueRow], live: Mapping[str, LiveUpdate],
+             errors: Mapping[str, str]) -> None:
+        """Rebuild from ``rows`` (display order), keeping the cursor's episode."""
+        keep = None if self.cursor_row == 0 else self.current_key
+        self.clear()
+        for row in rows:
+            self.add_row(*row_cells(row, live.get(row.key), errors.get(row.key)), key=row.key)
+        keys = [r.key for r in rows]
+        self.move_cursor(row=keys.index(keep) if keep in keys else 0, animate=False)
+
+    def show_live(self, row: QueueRow, live: LiveUpdate) -> None:
+        """Rewrite the state and duration cells of ``row`` from a live update."""
+        if row.key not in self.rows:
+            return
+        self.update_cell(row.key, "state", state_cell(row, live), update_width=True)
+        self.update_cell(row.key, "dur", f"{live.duration_s:.1f}s", update_width=True)
