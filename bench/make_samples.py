@@ -9,7 +9,7 @@ are good or carry one defect each (every kind once) and ``labels.csv``.
 
 Size: the recorder's indent-4 JSON alone is ~2.6 KB per frame, ~14 MB for these
 episodes. To keep the folder small only the head camera (``color_0``) is written, at
-JPEG quality 50 (640x480, as the recorder writes), and by default on every third
+JPEG quality 50 (640x480, as the recorder writes), and by default on every sixth
 frame only (a 5 fps camera; the other frames record no image). ``--image-every 1``
 writes every frame's image as the station does (about twice the size).
 """
