@@ -130,8 +130,8 @@ def assess(episode: Episode, task: Task, backends: Backends | None = None,
         major=sum(1 for e in items if e.severity == "major" and e.status == "exceed"),
         minor=sum(1 for e in items if e.severity == "minor" and e.status == "exceed"))
 
-    subs = {n: sc.subscore(meas.episode_values.get(n), th.get("episode", n).theta,
-                           th.get("episode", n).spread) for n in METRICS}
+    subs = {n: sc.metric_subscore(meas.episode_values.get(n), meas.segment_values(n),
+                                  th.get("episode", n), th.get("segment", n)) for n in METRICS}
     weights = {**sc.DEFAULT_WEIGHTS, **settings.weights}
     tele_score = sc.weighted_score(subs, weights)
     sem = sc.semantic_subscore(trace)

@@ -1,8 +1,11 @@
 """Subscores, the quality score q in [0, 10] and the verdict (``method.md``).
 
-- Telemetry subscore of metric k: ``phi_k = clip(1 - (m_k - theta_k) / w_k, 0, 1)``
-  (1 at or below the threshold, 0 one spread beyond it), on episode-level values and
-  thresholds. An undefined metric (None) does not take part.
+- Telemetry subscore of metric k: ``phi(m, theta, w) = clip(1 - (m - theta) / w, 0, 1)``
+  (1 at or below the threshold, 0 one spread beyond it). An episode is as good as its
+  worst moment: ``phi_k = min(phi(m_k, theta_k, w_k), min_j phi(m_kj, theta_k^seg,
+  w_k^seg))`` over the episode-level value and every segment's value, so a 3 s burst
+  of chatter in a 40 s episode lowers the score instead of vanishing in the average.
+  An undefined metric (None) does not take part.
 - Semantic subscore (requirement R2), with a trace: ``phi_sem = c * r`` where
   ``c = clip(p_final / 100, 0, 1)`` is how much of the plan was completed and
   ``r = max(0, 1 - D / 100)`` penalizes regressions, ``D`` being the total of the
@@ -19,6 +22,7 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
+from dqaf_tui.analysis.thresholds import Level
 from dqaf_tui.report import SemanticUpdate
 
 DEFAULT_WEIGHTS = {"action_saturation": 1.0, "ldlj": 1.0, "gripper_chatter": 1.0,
@@ -32,6 +36,18 @@ def subscore(value: float | None, theta: float, spread: float) -> float | None:
     if value is None or not np.isfinite(value):
         return None
     return float(np.clip(1.0 - (value - theta) / max(spread, 1e-12), 0.0, 1.0))
+
+
+def metric_subscore(episode_value: float | None, segment_values: np.ndarray,
+                    episode_level: Level, segment_level: Level) -> float | None:
+    """``min`` of the episode-level subscore and every segment's (module docstring)."""
+    phis = [subscore(episode_value, episode_level.theta, episode_level.spread)]
+    seg = np.asarray(segment_values, dtype=np.float64)
+    seg = seg[np.isfinite(seg)]
+    if seg.size:
+        phis.append(subscore(float(seg.max()), segment_level.theta, segment_level.spread))
+    defined = [p for p in phis if p is not None]
+    return min(defined) if defined else None
 
 
 def semantic_subscore(trace: Sequence[SemanticUpdate]) -> float | None:

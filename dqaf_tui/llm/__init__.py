@@ -1,1 +1,13 @@
-"""Local models through Ollama: client, VLM semantic backend, LLM feedback writer."""
+"""Local models through Ollama: client, VLM semantic backend, LLM feedback writer.
+
+- ``config``: :class:`~dqaf_tui.llm.config.OllamaSettings` (host, models, timeouts, options);
+- ``client``: the ollama client wrapper (retries, structured answers, timings);
+- ``health``: is the server up, are the models there, does the VLM take images;
+- ``semantic``: :class:`~dqaf_tui.llm.semantic.VlmProgress` (``vlm:<model>``);
+- ``feedback``: :class:`~dqaf_tui.llm.feedback.LlmFeedback` (``llm:<model>``);
+- ``fallback``: ``with_fallback`` per stage, the episode deadline, the fallback log;
+- ``fusion``: ``fuse`` cross-checks the VLM trace against the kinematic one;
+- ``selection``: ``select_model_backends`` chooses the stages at start-up.
+
+Nothing is imported here, so importing the package costs nothing.
+"""

@@ -1,0 +1,239 @@
+"""Graceful degradation: a model stage that fails is replaced, per call, by the embedded one.
+
+- :class:`FallbackSemantic`: each update tries the primary (VLM) backend; a failed
+  update (server down, model missing, timeout, invalid answers, a crash) is replaced by
+  the fallback (kinematic) update at the same time. After ``max_failures`` failed
+  updates in a row, or once the episode's deadline has passed, the remaining updates
+  use the fallback immediately. The deadline clock starts at :meth:`FallbackSemantic.begin`
+  (``trace()`` calls it) or at the first update of an episode whose status is not
+  ``recording``: updates made while the episode is still being recorded are bounded by
+  the client's timeouts only, so a long recording never uses up the deadline, and the
+  deadline bounds the work after the episode.
+  Without a fallback, a failed update is left out of the trace (``update()`` raises).
+- :class:`FallbackFeedback`: the template writer replaces a failed LLM writer.
+- :class:`FallbackLog`: what fell back, where and why, per episode id, as provenance
+  notes (:meth:`FallbackLog.notes`).
+
+Nothing here hangs: every primary call is bounded by the client's timeouts and the
+deadline (``client.deadline_scope``), and the fallbacks contact no server.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections import OrderedDict
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+from dqaf_tui.analysis.backends import FeedbackWriter, SemanticBackend
+from dqaf_tui.episode import Episode, EpisodeStatus
+from dqaf_tui.llm.client import deadline_scope
+from dqaf_tui.llm.pool import run_bounded
+from dqaf_tui.report import Assessment, FeedbackItem, SemanticUpdate
+from dqaf_tui.task import Task
+
+
+@dataclass(frozen=True)
+class FallbackEvent:
+    """One replaced call: stage (``semantic``/``feedback``), episode id, update time (s),
+    failure kind (``LlmError.kind``, ``deadline``, ``disabled`` or an exception name)."""
+
+    stage: str
+    episode: str
+    kind: str
+    detail: str
+    t: float | None = None
+
+
+class FallbackLog:
+    """Thread-safe record of fallbacks, shared by the stages of one session."""
+
+    def __init__(self) -> None:
+        self._events: list[FallbackEvent] = []
+        self._lock = threading.Lock()
+
+    def add(self, event: FallbackEvent) -> None:
+        with self._lock:
+            self._events.append(event)
+
+    def events(self, episode: str | None = None, stage: str | None = None
+               ) -> list[FallbackEvent]:
+        with self._lock:
+            return [e for e in self._events if (episode is None or e.episode == episode)
+                    and (stage is None or e.stage == stage)]
+
+    def clear(self, episode: str) -> None:
+        with self._lock:
+            self._events = [e for e in self._events if e.episode != episode]
+
+    def notes(self, episode: str) -> list[str]:
+        """Provenance notes: per stage and failure kind, how many calls and which times."""
+        out = []
+        groups: dict[tuple[str, str], list[FallbackEvent]] = {}
+        for e in self.events(episode):
+            groups.setdefault((e.stage, e.kind), []).append(e)
+        for (stage, kind), evs in groups.items():
+            detail = evs[-1].detail[:160]
+            if stage == "semantic":
+                ts = ", ".join(f"{e.t:g}" for e in sorted(evs, key=lambda e: e.t or 0.0)[:12])
+                more = " ..." if len(evs) > 12 else ""
+                out.append(f"semantic: {len(evs)} VLM update(s) replaced by the fallback "
+                           f"at t = {ts}{more} s ({kind}: {detail})")
+            else:
+                out.append(f"{stage}: the model writer failed ({kind}: {detail}); "
+                           "template feedback used")
+        return out
+
+
+@dataclass
+class _EpisodeState:
+    deadline: float | None = None
+    failures_in_row: int = 0
+    disabled: str = ""
+    updates: int = 0
+    replaced: int = 0
+
+
+def _kind(exc: BaseException) -> str:
+    return str(getattr(exc, "kind", "") or type(exc).__name__)
+
+
+class FallbackSemantic:
+    """A semantic backend that never fails for a model's sake (module docstring)."""
+
+    def __init__(self, primary: SemanticBackend, fallback: SemanticBackend | None, *,
+                 deadline_s: float = 240.0, max_failures: int = 3,
+                 concurrency: int | None = None, log: FallbackLog | None = None) -> None:
+        self.primary = primary
+        self.fallback = fallback
+        self.name = primary.name
+        self.deadline_s = deadline_s
+        self.max_failures = max_failures
+        self.concurrency = concurrency or int(getattr(primary, "concurrency", 2))
+        self.log = log or FallbackLog()
+        self._states: OrderedDict[str, _EpisodeState] = OrderedDict()
+        self._lock = threading.Lock()
+
+    def begin(self, episode: Episode, deadline_s: float | None = None) -> None:
+        """Start the episode's deadline clock now, with a fresh failure count."""
+        with self._lock:
+            st = self._new(episode.id)
+            st.deadline = time.monotonic() + (deadline_s or self.deadline_s)
+
+    def _new(self, key: str) -> _EpisodeState:
+        st = self._states[key] = _EpisodeState()
+        self._states.move_to_end(key)
+        while len(self._states) > 64:
+            self._states.popitem(last=False)
+        return st
+
+    def _skip(self, episode: Episode) -> tuple[_EpisodeState, str]:
+        """The episode's state and why the primary is skipped ('' when it is not)."""
+        now = time.monotonic()
+        with self._lock:
+            st = self._states.get(episode.id) or self._new(episode.id)
+            if st.deadline is None and episode.status is not EpisodeStatus.RECORDING:
+                st.deadline = now + self.deadline_s
+            st.updates += 1
+            if st.disabled:
+                return st, "disabled"
+            return st, "deadline" if st.deadline is not None and now >= st.deadline else ""
+
+    def update(self, episode: Episode, task: Task, t: float) -> SemanticUpdate:
+        """The primary's update at ``t``, or the fallback's when it fails or is skipped."""
+        st, skip = self._skip(episode)
+        if skip:
+            detail = st.disabled if skip == "disabled" else "episode deadline passed"
+            return self._replace(episode, task, t, st, skip, detail)
+        try:
+            with deadline_scope(st.deadline):
+                out = self.primary.update(episode, task, t)
+        except Exception as e:  # any failure of the model stage falls back
+            with self._lock:
+                st.failures_in_row += 1
+                if st.failures_in_row >= self.max_failures and not st.disabled:
+                    st.disabled = (f"{st.failures_in_row} failed updates in a row, the "
+                                   f"model is skipped for the rest of the episode "
+                                   f"(last: {_kind(e)})")
+            return self._replace(episode, task, t, st, _kind(e), str(e))
+        with self._lock:
+            st.failures_in_row = 0
+        return out
+
+    def _replace(self, episode: Episode, task: Task, t: float, st: _EpisodeState,
+                 kind: str, detail: str) -> SemanticUpdate:
+        self.log.add(FallbackEvent("semantic", episode.id, kind, detail, round(float(t), 6)))
+        with self._lock:
+            st.replaced += 1
+        if self.fallback is None:
+            raise _NoFallback(kind, detail)
+        return self.fallback.update(episode, task, t).model_copy(update={"source": "kinematic"})
+
+    def trace(self, episode: Episode, task: Task, times: Sequence[float]) -> list[SemanticUpdate]:
+        """Updates at ``times`` (bounded concurrency), the deadline clock started now and
+        the episode's earlier fallback events cleared (a new trace replaces them).
+        Without a fallback, failed updates are left out."""
+        self.begin(episode)
+        self.log.clear(episode.id)
+
+        def one(t: float) -> SemanticUpdate | None:
+            try:
+                return self.update(episode, task, t)
+            except _NoFallback:
+                return None
+
+        return [u for u in run_bounded(one, list(times), self.concurrency) if u is not None]
+
+    def name_for(self, episode: Episode | str) -> str:
+        """Provenance name: the primary's, the fallback's when every update fell back,
+        ``<primary>+<fallback>`` when some did."""
+        key = episode if isinstance(episode, str) else episode.id
+        st = self._states.get(key)
+        fb = self.fallback.name if self.fallback is not None else "none"
+        if st is None or st.replaced == 0:
+            return self.name
+        return fb if st.replaced >= st.updates else f"{self.name}+{fb}"
+
+
+class _NoFallback(Exception):
+    def __init__(self, kind: str, detail: str) -> None:
+        super().__init__(f"{kind}: {detail}")
+        self.kind = kind
+
+
+class FallbackFeedback:
+    """A feedback writer that falls back to the template writer (module docstring)."""
+
+    def __init__(self, primary: FeedbackWriter, fallback: FeedbackWriter, *,
+                 log: FallbackLog | None = None) -> None:
+        self.primary = primary
+        self.fallback = fallback
+        self.name = primary.name
+        self.log = log or FallbackLog()
+        self._fell_back: set[str] = set()
+
+    def write(self, assessment: Assessment, task: Task) -> list[FeedbackItem]:
+        key = assessment.episode.id
+        try:
+            items = self.primary.write(assessment, task)
+            self._fell_back.discard(key)
+            return items
+        except Exception as e:  # any failure of the model stage falls back
+            self.log.add(FallbackEvent("feedback", key, _kind(e), str(e)))
+            self._fell_back.add(key)
+            return self.fallback.write(assessment, task)
+
+    def name_for(self, episode: str) -> str:
+        """Provenance name: the fallback's when this episode's feedback fell back."""
+        return self.fallback.name if episode in self._fell_back else self.name
+
+
+def with_fallback(primary: Any, fallback: Any, **kwargs: Any) -> Any:
+    """Wrap a stage: a feedback writer (has ``write``) in :class:`FallbackFeedback`, a
+    semantic backend in :class:`FallbackSemantic` (``kwargs``: ``deadline_s``,
+    ``max_failures``, ``concurrency``, ``log``)."""
+    if hasattr(primary, "write"):
+        return FallbackFeedback(primary, fallback, log=kwargs.get("log"))
+    return FallbackSemantic(primary, fallback, **kwargs)

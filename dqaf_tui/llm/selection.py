@@ -1,0 +1,106 @@
+"""Backend selection at start-up: model stages when the server can serve them.
+
+``select_model_backends(backends, task, models)`` takes the embedded stages (kinematic
+progress as ``backends.semantic``, the template writer as ``backends.feedback``) and,
+after one health check per server and model set (cached for ``HEALTH_TTL_S``), returns:
+
+- ``semantic``: the VLM wrapped with the kinematic backend as per-update fallback
+  (``with_fallback``), when the VLM is present and takes images and the task has a
+  plan; ``kinematic`` then keeps the embedded backend for the cross-check (``fusion``);
+- ``feedback``: the LLM writer wrapped with the template writer as fallback, when the
+  feedback model is present;
+- ``notes``: why a model stage was not used.
+
+Both wrappers share one :class:`~dqaf_tui.llm.fallback.FallbackLog`; per episode,
+``log.notes(episode_id)`` and the wrappers' ``name_for(episode_id)`` give the
+provenance of what actually ran.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import threading
+import time
+from typing import Any
+
+from dqaf_tui.llm.config import DEFAULT_VLM, OllamaSettings
+from dqaf_tui.llm.health import HealthReport, check_health
+from dqaf_tui.task import Task
+
+HEALTH_TTL_S = 60.0
+_health_cache: dict[tuple[str, tuple[str, ...]], tuple[float, HealthReport]] = {}
+_cache_lock = threading.Lock()
+_clients: dict[str, Any] = {}
+
+
+def settings_for(models: Any, base: OllamaSettings | None = None) -> OllamaSettings:
+    """Settings from command-line model options (``host``, ``vlm_model``, ``llm_model``)
+    over ``base`` (the config file's settings, else defaults)."""
+    base = base or OllamaSettings()
+    update: dict[str, Any] = {}
+    if getattr(models, "host", None):
+        update["host"] = models.host
+    update["vlm_model"] = getattr(models, "vlm_model", None) or base.vlm_model or DEFAULT_VLM
+    if getattr(models, "llm_model", None):
+        update["llm_model"] = models.llm_model
+    return base.model_copy(update=update)
+
+
+def cached_health(settings: OllamaSettings) -> HealthReport:
+    """``check_health`` for these settings, reused for ``HEALTH_TTL_S`` seconds."""
+    key = (settings.base_url, (settings.vlm_model, settings.feedback_model))
+    now = time.monotonic()
+    with _cache_lock:
+        hit = _health_cache.get(key)
+        if hit is not None and now - hit[0] < HEALTH_TTL_S:
+            return hit[1]
+    report = check_health(settings)
+    with _cache_lock:
+        _health_cache[key] = (now, report)
+    return report
+
+
+def _client(settings: OllamaSettings) -> Any:
+    """One client per distinct settings (shared so ``max_in_flight`` bounds the station)."""
+    from dqaf_tui.llm.client import OllamaClient
+
+    key = settings.model_dump_json()
+    with _cache_lock:
+        if key not in _clients:
+            _clients[key] = OllamaClient(settings)
+        return _clients[key]
+
+
+def select_model_backends(backends: Any, task: Task, models: Any,
+                          settings: OllamaSettings | None = None,
+                          health: HealthReport | None = None) -> Any:
+    """The stages to use for ``task`` (see the module docstring); ``backends`` is a
+    ``pipeline.Backends`` holding the embedded stages, returned updated (a copy)."""
+    from dqaf_tui.llm.fallback import FallbackLog, with_fallback
+    from dqaf_tui.llm.feedback import LlmFeedback
+    from dqaf_tui.llm.semantic import VlmProgress
+
+    s = settings_for(models, settings)
+    report = health or cached_health(s)
+    notes = list(backends.notes)
+    log = FallbackLog()
+    semantic, kinematic, feedback = backends.semantic, backends.kinematic, backends.feedback
+    why = report.why_not(s.vlm_model, vision=True)
+    if why:
+        notes.append(f"VLM not used: {why}; " + ("kinematic progress used" if semantic
+                                                else "no semantic trace"))
+    elif not task.plan:
+        notes.append("VLM not used: the task has no plan to judge progress against")
+    else:
+        vlm = VlmProgress(_client(s), s.vlm_model)
+        kinematic = semantic
+        semantic = with_fallback(vlm, semantic, deadline_s=s.episode_deadline_s,
+                                 max_failures=s.max_failures, concurrency=s.concurrency,
+                                 log=log)
+    why = report.why_not(s.feedback_model)
+    if why:
+        notes.append(f"LLM feedback not used: {why}; template feedback used")
+    else:
+        feedback = with_fallback(LlmFeedback(_client(s), s.feedback_model), feedback, log=log)
+    return dataclasses.replace(backends, semantic=semantic, kinematic=kinematic,
+                               feedback=feedback, notes=notes)

@@ -1,0 +1,231 @@
+"""Template feedback (priority, citations, wording) and the feedback validator/repair."""
+
+from __future__ import annotations
+
+import pytest
+
+from dqaf_tui.analysis.feedback import TemplateFeedback, action_of, object_of, step_text
+from dqaf_tui.analysis.feedback_validation import repair_feedback, validate_feedback
+from dqaf_tui.report import (
+    Assessment,
+    EpisodeInfo,
+    Evidence,
+    FeedbackItem,
+    FeedbackWhere,
+    Provenance,
+    Quality,
+    SemanticUpdate,
+    ThresholdInfo,
+)
+from dqaf_tui.task import Task
+
+PLAN = ["Reach the can with the right hand", "Grasp the can", "Lift the can",
+        "Put the can back down", "Release it and retract the arm"]
+COACHING = ("Move smoothly and steadily, never in jolts. Close the hand once around the "
+            "can and wait for the grip. If the grasp fails, re-approach from close by "
+            "instead of going back to the start.")
+TASK = Task(name="pick", plan=PLAN, coaching=COACHING, description="Pick up the can.")
+
+
+def ev(id_: str, metric: str, t0: float, t1: float, subtask: int | None = 2,
+       value: float | None = 1.0, threshold: float | None = 0.5, status: str = "exceed",
+       severity: str = "major", kind: str = "telemetry", detail: str = "") -> Evidence:
+    return Evidence(id=id_, kind=kind, metric=metric, value=value, threshold=threshold,  # type: ignore[arg-type]
+                    status=status, severity=severity, t_start=t0, t_end=t1,  # type: ignore[arg-type]
+                    subtask=subtask, detail=detail)
+
+
+def assessment(evidence: list[Evidence], plan: list[str] | None = None,
+               duration: float = 20.0, trace: list[SemanticUpdate] | None = None,
+               completed: bool | None = None) -> Assessment:
+    return Assessment(
+        episode=EpisodeInfo(id="ep", path="ep", format="unitree_json", duration_s=duration,
+                            frames=int(duration * 30), fps=30.0, status="complete"),
+        quality=Quality(score=8.0, telemetry_score=8.0), metrics={},
+        thresholds=ThresholdInfo(source="uncalibrated"), evidence=evidence,
+        semantic_trace=trace or [], verdict="pass", plan=PLAN if plan is None else plan,
+        plan_completed=completed, provenance=Provenance(version="test"))
+
+
+def mixed() -> list[Evidence]:
+    """Eight items of every tier, deliberately out of order."""
+    return [
+        ev("E1", "ldlj", 0.0, 2.5, 1, 9.0, 8.0, "near", "minor"),
+        ev("E2", "gripper_chatter", 5.0, 7.5, 2, 3.2, 1.2),
+        ev("E3", "static_fraction", 7.5, 10.0, 3, 0.5, 0.4, "exceed", "minor"),
+        ev("E4", "stall", 8.0, 14.0, 3, 6.0, 5.0, kind="semantic"),
+        ev("E5", "action_saturation", 10.0, 12.5, 3, 0.05, 0.056, "near", "minor"),
+        ev("E6", "incomplete", 17.5, 20.0, 4, 70.0, 90.0, kind="semantic"),
+        ev("E7", "ldlj", 12.5, 15.0, 4, 9.5, 10.0, "near", "minor"),
+        ev("E8", "ldlj", 2.5, 7.5, 1, 14.0, 8.0),
+    ]
+
+
+def test_items_follow_the_priority_order_and_cite_existing_evidence() -> None:
+    a = assessment(mixed())
+    items = TemplateFeedback().write(a, TASK)
+    assert [i.evidence for i in items] == [["E6"], ["E4"], ["E8"], ["E2"], ["E3"]]
+    assert [i.severity for i in items] == ["major", "major", "major", "major", "minor"]
+    assert validate_feedback(items, a) == []
+    for i in items:
+        e = a.evidence_by_id()[i.evidence[0]]
+        assert (i.where.t_start, i.where.t_end, i.where.subtask) == (e.t_start, e.t_end,
+                                                                      e.subtask)
+        assert i.source == "template" and i.what and i.change
+
+
+def test_near_risks_come_last_one_item_per_metric() -> None:
+    a = assessment([e for e in mixed() if e.status == "near"])
+    items = TemplateFeedback().write(a, TASK)
+    # ldlj 9.5 vs 10 (5 % below) is closer than saturation 0.05 vs 0.056 (11 %)
+    assert [i.evidence for i in items] == [["E1", "E7"], ["E5"]]
+    assert items[0].where.t_start == 0.0 and items[0].where.t_end == 15.0
+    assert all(i.severity == "minor" for i in items)
+    assert "close to the limit" in items[0].what and items[0].change.startswith("To keep")
+
+
+def test_at_most_five_items() -> None:
+    evs = [ev(f"E{k}", "gripper_chatter", 2.5 * k, 2.5 * k + 2.5, 2) for k in range(1, 8)]
+    items = TemplateFeedback().write(assessment(evs), TASK)
+    assert len(items) == 5 and [i.evidence[0] for i in items] == ["E1", "E2", "E3", "E4", "E5"]
+
+
+def test_a_clean_episode_gets_one_positive_summary() -> None:
+    a = assessment([], completed=True, duration=14.2)
+    (item,) = TemplateFeedback().write(a, TASK)
+    assert item.evidence == [] and item.severity == "minor"
+    assert (item.where.subtask, item.where.t_start, item.where.t_end) == (None, 0.0, 14.2)
+    assert "No problems" in item.what and "plan was completed" in item.what
+    assert validate_feedback([item], a) == []
+
+
+def test_wording_is_specific_to_metric_step_and_numbers() -> None:
+    a = assessment([ev("E1", "gripper_chatter", 12.5, 17.5, 2, 1.6, 0.5)])
+    (item,) = TemplateFeedback().write(a, TASK)
+    assert item.what.startswith('Between 12.5 s and 17.5 s, during "grasp the can", the hand')
+    assert "8 times" in item.what and "1.60 per second" in item.what and "0.50" in item.what
+    assert item.change.startswith("Close the hand once, fully, when the fingers surround "
+                                  "the can; wait for the grip before lifting.")
+    assert "while grasp" not in item.what
+    lift = TemplateFeedback().write(assessment([ev("E1", "gripper_chatter", 12.5, 17.5, 3)]),
+                                    TASK)[0]
+    assert 'during "lift the can"' in lift.what and lift.change != item.change
+
+
+@pytest.mark.parametrize(("metric", "value", "threshold", "numbers"), [
+    ("action_saturation", 0.12, 0.05, ["12 %", "5 %"]),
+    ("ldlj", 11.3, 9.0, ["11.3", "9.0"]),
+    ("gripper_chatter", 2.0, 1.0, ["2.00 per second", "1.00"]),
+    ("static_fraction", 0.45, 0.3, ["45 %", "30 %"]),
+    ("stall", 6.5, 5.0, ["6.5 s", "5 s"]),
+    ("backtracking", 23.0, None, ["23 progress points"]),
+    ("progress_drop", 15.0, 10.0, ["15 points"]),
+    ("incomplete", 62.0, 90.0, ["62 %", '"release it and retract the arm"']),
+])
+def test_every_metric_has_its_own_wording(metric: str, value: float,
+                                          threshold: float | None, numbers: list[str]) -> None:
+    kind = "semantic" if metric in ("stall", "backtracking", "progress_drop",
+                                    "incomplete") else "telemetry"
+    trace = [SemanticUpdate(t=t, progress=p, subtask=i, completion=0.0)
+             for t, p, i in ((5.0, 55, 3), (7.5, 30, 2), (10.0, 60, 3))]
+    e = ev("E1", metric, 5.0, 10.0, 3, value, threshold, kind=kind)
+    (item,) = TemplateFeedback().write(assessment([e], trace=trace), TASK)
+    for n in numbers:
+        assert n in item.what, (n, item.what)
+    assert "Compare this part" not in item.change
+    if metric == "backtracking":
+        assert 'from "lift the can" to "grasp the can"' in item.what
+
+
+def test_coaching_sentences_are_matched_and_quoted_once() -> None:
+    a = assessment([ev("E1", "ldlj", 0.0, 2.5, 1, 12.0, 8.0),
+                    ev("E2", "gripper_chatter", 5.0, 7.5, 2, 3.0, 1.0),
+                    ev("E3", "ldlj", 10.0, 12.5, 3, 12.0, 8.0)])
+    items = TemplateFeedback().write(a, TASK)
+    assert items[0].change.endswith("Move smoothly and steadily, never in jolts.")
+    assert items[1].change.endswith("Close the hand once around the can and wait for the grip.")
+    assert "Move smoothly" not in items[2].change
+
+
+def test_without_a_plan_no_subtask_is_named() -> None:
+    a = assessment([ev("E1", "ldlj", 0.0, 2.5, 1, 12.0, 8.0)], plan=[])
+    (item,) = TemplateFeedback().write(a, Task(name="bare"))
+    assert item.where.subtask is None and "during" not in item.what
+    assert validate_feedback([item], a) == []
+
+
+def test_step_helpers() -> None:
+    assert step_text("Grasp the can.") == "grasp the can"
+    assert step_text("LED check") == "LED check"
+    assert [action_of(s) for s in PLAN] == ["reach", "grasp", "carry", "place", "release"]
+    assert object_of("Release it and retract the arm", "Pick up the yellow bottle on the "
+                     "table.") == "the yellow bottle"
+    assert object_of("Wave") == "the object"
+
+
+# --- validation and repair ------------------------------------------------------------
+
+def good() -> tuple[Assessment, list[FeedbackItem]]:
+    a = assessment(mixed()[:4])
+    return a, TemplateFeedback().write(a, TASK)
+
+
+def _with(item: FeedbackItem, **where: object) -> FeedbackItem:
+    return item.model_copy(update={"where": item.where.model_copy(update=where)})
+
+
+@pytest.mark.parametrize(("change", "problem"), [
+    (lambda i: i.model_copy(update={"evidence": ["E9"]}), "unknown evidence id 'E9'"),
+    (lambda i: i.model_copy(update={"evidence": []}), "cites no evidence"),
+    (lambda i: _with(i, t_start=9.0, t_end=3.0), "starts after it ends"),
+    (lambda i: _with(i, t_start=-2.0), "outside the episode"),
+    (lambda i: _with(i, t_end=25.0), "outside the episode"),
+    (lambda i: _with(i, t_start=18.0, t_end=19.5), "does not overlap its evidence"),
+    (lambda i: _with(i, subtask=6), "outside the plan"),
+    (lambda i: _with(i, subtask=0), "outside the plan"),
+    (lambda i: i.model_copy(update={"what": " "}), "empty 'what'"),
+])
+def test_the_validator_catches_each_kind_of_invalid_item(change, problem: str) -> None:  # type: ignore[no-untyped-def]
+    a, items = good()
+    assert validate_feedback(items, a) == []
+    bad = [*items[:1], change(items[1]), *items[2:]]
+    problems = validate_feedback(bad, a)
+    assert len(problems) >= 1 and all(p.startswith("item 2") for p in problems)
+    assert any(problem in p for p in problems), problems
+
+
+def test_the_validator_checks_the_list() -> None:
+    a, items = good()
+    assert any("at most 4" in p for p in validate_feedback([*items, items[0]], a))
+    assert validate_feedback([], a) == ["no feedback items"]
+    empty = assessment([])
+    summary = TemplateFeedback().write(empty, TASK)
+    assert validate_feedback(summary * 2, empty) == ["2 items, at most 1 allowed "
+                                                     "(0 evidence items, cap 5)"]
+    bare = assessment([ev("E1", "ldlj", 0, 2.5, None)], plan=[])
+    item = TemplateFeedback().write(bare, Task(name="bare"))[0]
+    assert any("outside the plan" in p for p in validate_feedback([_with(item, subtask=1)],
+                                                                   bare))
+
+
+def test_repair_keeps_valid_items_and_replaces_invalid_ones() -> None:
+    a, items = good()
+    llm = [i.model_copy(update={"source": "llm", "what": f"model wording {k}"})
+           for k, i in enumerate(items)]
+    broken = [llm[0], _with(llm[1], t_end=99.0), llm[2].model_copy(update={"evidence": ["E7"]}),
+              llm[3], llm[0]]                        # the last is a duplicate
+    fixed = repair_feedback(broken, a, TemplateFeedback(), TASK)
+    assert validate_feedback(fixed, a) == []
+    assert fixed[0] == llm[0] and fixed[-1] == llm[3]         # valid ones untouched
+    assert fixed[1] == items[1]                                # same evidence, template
+    assert fixed[2].source == "template" and fixed[2].evidence == items[2].evidence
+    assert len(fixed) == 4
+
+
+def test_repair_never_returns_nothing() -> None:
+    empty = assessment([])
+    bad = FeedbackItem(what="x", change="y", where=FeedbackWhere(t_start=5.0, t_end=1.0))
+    (fixed,) = repair_feedback([bad], empty, TemplateFeedback())
+    assert fixed.evidence == [] and fixed.source == "template"
+    a, items = good()
+    assert repair_feedback([], a, TemplateFeedback(), TASK) == items
