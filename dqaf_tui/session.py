@@ -98,3 +98,13 @@ class Session:
     def _note(self, msg: str) -> None:
         if msg not in self.notes:
             self.notes.append(msg)
+
+
+def describe_backends(backends: Backends, models_enabled: bool) -> str:
+    """The backends in words for a status bar: ``VLM qwen2.5vl:7b ok``,
+    ``VLM offline -> kinematic``, ``kinematic (models off)``."""
+    sem = backends.semantic.name if backends.semantic is not None else "none"
+    if sem.startswith("vlm:") or "vlm:" in sem:
+        return f"VLM {sem.split('vlm:', 1)[1].split()[0]} ok"
+    base = "kinematic" if sem != "none" else "telemetry only"
+    return f"VLM offline -> {base}" if models_enabled else f"{base} (models off)"

@@ -99,6 +99,11 @@ def test_paths(server: FakeOllama, tmp_path: Path) -> None:
             assert report.models_ok
     finally:
         locked.chmod(0o700)
+    (tmp_path / "afile").write_text("x")
+    report = run_doctor(server.host, "vlm-test", None,
+                        DoctorPaths([], tmp_path / "afile" / "state"), settings=FAST)
+    assert report.checks[-1].ok is False and "not a folder" in report.checks[-1].detail
+    assert report.exit_code == 1 and report.models_ok
 
 
 def test_printed_report_and_exit_status(server: FakeOllama) -> None:

@@ -160,7 +160,8 @@ def test_aborted_and_broken_episodes_do_not_stop_the_others(
             w.add(q, q)
         key = f"{task_template.name}/episode_0010"
         assert wait_for(lambda: bool(rec.of(Assessed, key)), 20), rec.events
-        assert wait_for(lambda: bool(rec.of(Assessed, f"{task_template.name}/experts/episode_0001")))
+        expert = f"{task_template.name}/experts/episode_0001"
+        assert wait_for(lambda: bool(rec.of(Assessed, expert)))
         row = eng.store.episode(f"{task_template.name}/episode_0009")
         assert row is not None and row.state == "failed" and row.failure_reason
     finally:

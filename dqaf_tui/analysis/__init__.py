@@ -1,1 +1,1 @@
-"""Telemetry metrics, segments, calibration, score, progress, evidence and the assessment pipeline."""
+"""Telemetry metrics, segments, calibration, score, progress, evidence, the pipeline."""

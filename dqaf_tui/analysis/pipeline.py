@@ -123,6 +123,11 @@ def assess(episode: Episode, task: Task, backends: Backends | None = None,
         if backends.kinematic is not None and backends.kinematic is not backends.semantic:
             kin_trace = _timed(timings, "kinematic",
                                lambda: backends.kinematic.trace(episode, task, times))  # type: ignore[union-attr]
+    if trace and kin_trace:
+        from dqaf_tui.llm.fusion import fuse
+
+        trace, fusion_notes = fuse(trace, kin_trace)
+        notes += fusion_notes
     sem_items = trace_anomalies(trace, len(plan), episode.duration) if trace else []
 
     items = ev.number(ev.align(tele_items + sem_items, trace))
@@ -168,8 +173,21 @@ def assess(episode: Episode, task: Task, backends: Backends | None = None,
     feedback = _timed(timings, "feedback", lambda: backends.feedback.write(report, task))
     timings["total"] = round((time.perf_counter() - t_start) * 1000.0, 3)
     report.feedback = feedback
-    report.provenance.timings_ms = timings
+    prov = report.provenance
+    prov.timings_ms = timings
+    prov.semantic_backend = _name_for(backends.semantic, episode, prov.semantic_backend)
+    prov.feedback_backend = _name_for(backends.feedback, episode.id, prov.feedback_backend)
+    for stage in (backends.semantic, backends.feedback):
+        log = getattr(stage, "log", None)
+        if log is not None:
+            prov.notes += [n for n in log.notes(episode.id) if n not in prov.notes]
     return report
+
+
+def _name_for(backend: object, key: object, default: str) -> str:
+    """What actually ran for this episode: a fallback wrapper knows (``name_for``)."""
+    fn = getattr(backend, "name_for", None)
+    return str(fn(key)) if callable(fn) else default
 
 
 def _threshold_info(th: ResolvedThresholds) -> ThresholdInfo:

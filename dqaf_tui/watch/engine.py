@@ -28,9 +28,16 @@ from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 from dqaf_tui.errors import DqafError
-from dqaf_tui.events import Assessed, Discovered, EngineError, Event, StateChanged
+from dqaf_tui.events import (
+    Assessed,
+    BackendsChanged,
+    Discovered,
+    EngineError,
+    Event,
+    StateChanged,
+)
 from dqaf_tui.fingerprint import fingerprint
-from dqaf_tui.session import Session
+from dqaf_tui.session import Session, describe_backends
 from dqaf_tui.store import Store
 from dqaf_tui.watch.discovery import episode_dir_of, key_of, scan
 from dqaf_tui.watch.live import LiveAssessment
@@ -127,6 +134,7 @@ class Engine:
         if key in self._known and row is not None and row.fingerprint == fp:
             return
         task, _ = self._task(d)
+        self._describe_backends(d)
         if row is None or row.fingerprint != fp:
             self.store.upsert_episode(key, d, fp, "unitree_json", task=task,
                                       operator=self.session.operator, state=RECORDING)
@@ -148,6 +156,20 @@ class Engine:
         except DqafError as e:
             self.emit(EngineError(None, message=str(e)))
             return None, "error"
+
+    def _describe_backends(self, d: Path) -> None:
+        """Name the backends in use once per run (for the status bar)."""
+        if self.backends_status != "starting":
+            return
+        try:
+            task, _ = self.session.task_for(d)
+            backends = self.session.backends_for(task)
+        except DqafError:
+            return
+        self.backends_status = describe_backends(backends, self.session.models.enabled)
+        self.emit(BackendsChanged(None, semantic=backends.semantic.name if backends.semantic
+                                  else "none", feedback=backends.feedback.name,
+                                  detail=self.backends_status))
 
     def _robot(self, d: Path) -> str | None:
         try:

@@ -59,6 +59,14 @@ class CachedSemantic:
     def name(self) -> str:
         return self.inner.name
 
+    @property
+    def log(self) -> object:
+        return getattr(self.inner, "log", None)
+
+    def name_for(self, episode: Episode) -> str:
+        fn = getattr(self.inner, "name_for", None)
+        return str(fn(episode)) if callable(fn) else self.inner.name
+
     def update(self, episode: Episode, task: Task, t: float) -> SemanticUpdate:
         hit = self.cache.get(_tkey(t))
         return hit if hit is not None else self.inner.update(episode, task, t)
