@@ -50,7 +50,7 @@ def assessment(evidence: list[Evidence], plan: list[str] | None = None,
 def mixed() -> list[Evidence]:
     """Eight items of every tier, deliberately out of order."""
     return [
-        ev("E1", "ldlj", 0.0, 2.5, 1, 9.0, 8.0, "near", "minor"),
+        ev("E1", "ldlj", 0.0, 2.5, 1, 7.5, 8.0, "near", "minor"),
         ev("E2", "gripper_chatter", 5.0, 7.5, 2, 3.2, 1.2),
         ev("E3", "static_fraction", 7.5, 10.0, 3, 0.5, 0.4, "exceed", "minor"),
         ev("E4", "stall", 8.0, 14.0, 3, 6.0, 5.0, kind="semantic"),
@@ -77,9 +77,10 @@ def test_items_follow_the_priority_order_and_cite_existing_evidence() -> None:
 def test_near_risks_come_last_one_item_per_metric() -> None:
     a = assessment([e for e in mixed() if e.status == "near"])
     items = TemplateFeedback().write(a, TASK)
-    # ldlj 9.5 vs 10 (5 % below) is closer than saturation 0.05 vs 0.056 (11 %)
-    assert [i.evidence for i in items] == [["E1", "E7"], ["E5"]]
-    assert items[0].where.t_start == 0.0 and items[0].where.t_end == 15.0
+    # ldlj: 9.5 vs 10 (5 % below) is its closest (7.5 vs 8 is 6 %), and closer than
+    # saturation 0.05 vs 0.056 (11 %)
+    assert [i.evidence for i in items] == [["E7"], ["E5"]]
+    assert (items[0].where.t_start, items[0].where.t_end) == (12.5, 15.0)
     assert all(i.severity == "minor" for i in items)
     assert "close to the limit" in items[0].what and items[0].change.startswith("To keep")
 
@@ -147,6 +148,16 @@ def test_coaching_sentences_are_matched_and_quoted_once() -> None:
     assert "Move smoothly" not in items[2].change
 
 
+def test_an_unrelated_coaching_sentence_is_not_quoted() -> None:
+    task = Task(name="pick", plan=PLAN, coaching="Move smoothly and steadily. Keep the can "
+                "upright while reaching.")
+    (item,) = TemplateFeedback().write(
+        assessment([ev("E1", "static_fraction", 0.0, 2.5, 1, 0.9, 0.8)]), task)
+    assert "smoothly" not in item.change and "upright" not in item.change
+    (smooth,) = TemplateFeedback().write(assessment([ev("E1", "ldlj", 0.0, 2.5, 1)]), task)
+    assert smooth.change.endswith("Move smoothly and steadily.")
+
+
 def test_without_a_plan_no_subtask_is_named() -> None:
     a = assessment([ev("E1", "ldlj", 0.0, 2.5, 1, 12.0, 8.0)], plan=[])
     (item,) = TemplateFeedback().write(a, Task(name="bare"))
@@ -154,7 +165,7 @@ def test_without_a_plan_no_subtask_is_named() -> None:
     assert validate_feedback([item], a) == []
 
 
-def test_step_helpers() -> None:
+def test_step_wording_functions() -> None:
     assert step_text("Grasp the can.") == "grasp the can"
     assert step_text("LED check") == "LED check"
     assert [action_of(s) for s in PLAN] == ["reach", "grasp", "carry", "place", "release"]
@@ -210,13 +221,14 @@ def test_the_validator_checks_the_list() -> None:
 
 def test_repair_keeps_valid_items_and_replaces_invalid_ones() -> None:
     a, items = good()
-    llm = [i.model_copy(update={"source": "llm", "what": f"model wording {k}"})
-           for k, i in enumerate(items)]
-    broken = [llm[0], _with(llm[1], t_end=99.0), llm[2].model_copy(update={"evidence": ["E7"]}),
-              llm[3], llm[0]]                        # the last is a duplicate
+    written = [i.model_copy(update={"source": "llm", "what": f"model wording {k}"})
+               for k, i in enumerate(items)]
+    broken = [written[0], _with(written[1], t_end=99.0),
+              written[2].model_copy(update={"evidence": ["E7"]}),
+              written[3], written[0]]                  # the last is a duplicate
     fixed = repair_feedback(broken, a, TemplateFeedback(), TASK)
     assert validate_feedback(fixed, a) == []
-    assert fixed[0] == llm[0] and fixed[-1] == llm[3]         # valid ones untouched
+    assert fixed[0] == written[0] and fixed[-1] == written[3]   # valid ones untouched
     assert fixed[1] == items[1]                                # same evidence, template
     assert fixed[2].source == "template" and fixed[2].evidence == items[2].evidence
     assert len(fixed) == 4

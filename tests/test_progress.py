@@ -2,8 +2,8 @@
 
 Synthetic episodes: minimum-jerk reaches of the 7 right-arm joints between joint-space
 waypoints (rest -> at the can -> grasped -> lifted -> put down elsewhere -> retracted),
-one phase per plan step, so the true progress at every instant is known. The helpers
-here are shared by ``test_anomalies.py`` and ``test_feedback.py``.
+one phase per plan step, so the true progress at every instant is known. The builders
+here are also used by ``test_anomalies.py``.
 """
 
 from __future__ import annotations

@@ -4,8 +4,8 @@ The deterministic writer, also the fallback for invalid model-written items. Con
 
 - Order (``method.md``): the task-completion gap (``incomplete``) first, then the other
   semantic anomalies (backtracking, progress drops, stalls), then threshold violations
-  (``exceed``; major before minor), then near-threshold risks (``near``; closest to the
-  threshold first, one item per metric citing all its ``near`` evidence). Ties by time.
+  (``exceed``; major before minor), then near-threshold risks (``near``: per metric its
+  closest one, metrics closest first). Ties by time.
 - At most ``max_items`` (5) items. Every item cites the ids of its evidence, its window
   is the evidence window clipped to ``[0, duration]``, its subtask the evidence's
   (``None`` when the plan is empty or the subtask lies outside it), its severity the
@@ -13,8 +13,8 @@ The deterministic writer, also the fallback for invalid model-written items. Con
 - Wording: ``what`` gives the window, the step as ``during "<step>"`` (lower-case initial:
   reads for any plan wording) and value against threshold; ``change`` is advice for the
   metric *and* the kind of step (reach, grasp, carry, place, release: from its verb),
-  naming the step's or task's object (``the can``), plus the coaching sentence that shares
-  most words with the metric and step (each sentence quoted once).
+  naming the step's or task's object (``the can``), plus the coaching sentence sharing
+  most words with the metric's keywords (then the step's; each sentence quoted once).
 - Positive summary: when the evidence list is empty, exactly one item with
   ``evidence == []``, severity ``minor``, subtask ``None`` and the whole episode as its
   window. It is the only item allowed to cite nothing (``feedback_validation``).
@@ -269,16 +269,15 @@ class TemplateFeedback:
         """Evidence grouped into items, in priority order (module docstring)."""
         firm = sorted((e for e in evidence if tier(e) < 4),
                       key=lambda e: (tier(e), e.t_start, e.metric))
-        near: dict[str, list[Evidence]] = {}
-        for e in sorted((e for e in evidence if tier(e) == 4), key=lambda e: e.t_start):
-            near.setdefault(e.metric, []).append(e)
-        risks = sorted(near.values(),
-                       key=lambda g: (-max(_closeness(e) for e in g), g[0].t_start))
-        return [[e] for e in firm] + risks
+        near: dict[str, Evidence] = {}
+        for e in sorted((e for e in evidence if tier(e) == 4),
+                        key=lambda e: (-_closeness(e), e.t_start)):
+            near.setdefault(e.metric, e)
+        return [[e] for e in firm] + [[e] for e in near.values()]
 
     def item(self, group: list[Evidence], a: Assessment, task: Task,
              used: set[str] | None = None) -> FeedbackItem:
-        """The item for one evidence group (one item, or a metric's near risks)."""
+        """The item for a group of evidence (the first one sets metric and step)."""
         e = group[0]
         plan = list(a.plan or task.plan)
         dur = max(a.episode.duration_s, 0.0)
@@ -333,16 +332,15 @@ def _sentences(text: str) -> list[str]:
 
 
 def coaching_tip(coaching: str, metric: str, step: str, used: set[str]) -> str:
-    """The unused coaching sentence sharing most words with the metric's keywords and the
-    step text ("" when none shares any); marks it used."""
-    words = _KEYWORDS.get(metric, set()) | {w for w in re.findall(r"[a-z]+", step.lower())
-                                            if len(w) > 3}
-    best, score = "", 0
+    """The unused coaching sentence sharing most words with the metric's keywords, ties
+    broken by words of the step ("" when none shares a keyword); marks it used."""
+    keys = _KEYWORDS.get(metric, set())
+    steps = {w for w in re.findall(r"[a-z]+", step.lower()) if len(w) > 3}
+    best, score = "", (0, 0)
     for s in _sentences(coaching):
-        if s in used:
-            continue
-        n = len(words & set(re.findall(r"[a-z]+", s.lower())))
-        if n > score:
+        words = set(re.findall(r"[a-z]+", s.lower()))
+        n = (len(keys & words), len(steps & words))
+        if s not in used and n[0] > 0 and n > score:
             best, score = s, n
     if best:
         used.add(best)
