@@ -41,6 +41,20 @@ def _clear(out: Path) -> None:
     shutil.rmtree(out)
 
 
+def _finish_task(out: Path) -> None:
+    """Name three expert references and calibrate the thresholds from the five experts,
+    as a station would before its first session (``dqaf-tui calibrate``)."""
+    from dqaf_tui.cli import main as cli
+
+    task = out / "task.toml"
+    text = task.read_text(encoding="utf-8")
+    text = text.replace('episode = "experts/episode_0001"\n',
+                        'episode = "experts/episode_0001"\nepisodes = ["experts/episode_0002", '
+                        '"experts/episode_0003"]  # more references: steadier progress\n', 1)
+    task.write_text(text, encoding="utf-8")
+    cli(["calibrate", str(out / "experts"), "--task", str(task)])
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=DEFAULT_OUT)
@@ -57,6 +71,7 @@ def main(argv: list[str] | None = None) -> int:
     simulate(args.out, n_good=args.good, n_bad=6, n_experts=5, seed=args.seed,
              images=not args.no_images, jpeg_quality=args.jpeg_quality,
              expert_images=args.expert_images, image_every=args.image_every, log=print)
+    _finish_task(args.out)
     du = subprocess.run(["du", "-sh", str(args.out)], capture_output=True, text=True)
     print(du.stdout.strip())
     return 0
