@@ -23,13 +23,22 @@ class _Parser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from dqaf_tui.commands import analyze, calibrate, doctor, simulate, watch
+    from dqaf_tui.commands import (
+        analyze,
+        calibrate,
+        doctor,
+        export,
+        report,
+        simulate,
+        validate,
+        watch,
+    )
 
     parser = _Parser(prog="dqaf-tui", description="Episode quality assessment and feedback "
                      "for G1 teleoperation, at the station.")
     parser.add_argument("--version", action="version", version=f"dqaf-tui {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
-    for module in (watch, analyze, calibrate, simulate, doctor):
+    for module in (watch, analyze, calibrate, simulate, doctor, report, validate, export):
         module.add_parser(sub)
     return parser
 
