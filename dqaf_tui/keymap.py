@@ -40,6 +40,7 @@ FILTER = "filter"
 SORT = "sort"
 QUIT = "quit"
 PALETTE = "palette"
+OPERATOR_PROGRESS = "operator_progress"
 
 DEFAULT_KEYS: dict[str, str] = {
     ACCEPT: "a",
@@ -55,6 +56,7 @@ DEFAULT_KEYS: dict[str, str] = {
     SORT: "s",
     QUIT: "q,ctrl+q",
     PALETTE: "ctrl+p",
+    OPERATOR_PROGRESS: "o",
 }
 """Binding id -> default key string (Textual key names, comma-separated)."""
 

@@ -19,6 +19,8 @@ COMMANDS: tuple[tuple[str, str, str], ...] = (
     ("Sort queue", "sort", "Cycle the queue order: newest, oldest, id, score, state"),
     ("Next episode", "next", "Go to the next episode"),
     ("Previous episode", "previous", "Go to the previous episode"),
+    ("Operator progress", "operator_progress",
+     "Scores, rolling averages and recurring issues of the operator"),
 )
 
 

@@ -38,6 +38,7 @@ class QueueScreen(Screen[None]):
         k.binding(k.FILTER, "filter", "Filter"),
         k.binding(k.SORT, "sort", "Sort"),
         k.binding(k.BACK, "clear_filter", "Clear filter", show=False),
+        k.binding(k.OPERATOR_PROGRESS, "operator_progress", "Progress", show=False),
     ]
 
     def __init__(self) -> None:
@@ -154,6 +155,11 @@ class QueueScreen(Screen[None]):
 
     def action_open_latest(self) -> None:
         self.station.open_latest()
+
+    def action_operator_progress(self) -> None:
+        from dqaf_tui.screens.operator import OperatorScreen
+
+        self.app.push_screen(OperatorScreen())
 
     def action_sort(self) -> None:
         self.station.model.cycle_sort()
