@@ -68,6 +68,7 @@ class Engine:
         self._live_at: dict[str, float] = {}
         self._known: set[str] = set()
         self._busy: set[str] = set()   # queued or being analyzed
+        self._announced: set[str] = set()  # trackers whose first state was emitted
         self._dirty: set[Path] = set()
         self._dirty_lock = threading.Lock()
         self._wake = threading.Event()
@@ -109,8 +110,15 @@ class Engine:
             self.on_event(event)
 
     def idle(self) -> bool:
-        """True when nothing is recording, queued or being analyzed."""
-        return (self._queue.empty() and not any(not t.finished for t in self.trackers.values())
+        """True when nothing is recording, queued or being analyzed.
+
+        Called from other threads: the trackers are copied in one step (the loop adds
+        to them meanwhile). A complete or aborted tracker stays in ``trackers`` until
+        the worker takes it, and its key is in ``_busy`` from before it is queued until
+        its analysis ends, so no hand-over between the two looks idle."""
+        trackers = list(self.trackers.values())
+        return (not self._busy and self._queue.empty()
+                and all(t.state == FAILED for t in trackers)
                 and not self.store.episodes(state="analyzing"))
 
     # --- discovery ----------------------------------------------------------------
@@ -146,6 +154,7 @@ class Engine:
             if row is not None and row.state != "assessed":
                 self.store.set_state(key, "assessed")
             return
+        self._announced.discard(key)
         self.trackers[key] = Tracker(key, d, self.quiet_seconds, robot=self._robot(d))
         self._wake.set()
 
@@ -205,7 +214,8 @@ class Engine:
     def _tick(self, key: str, tr: Tracker) -> None:
         before = tr.state
         state = tr.tick()
-        if state != before or (state == RECORDING and key not in self.lives):
+        if state != before or key not in self._announced:  # each state once per tracker
+            self._announced.add(key)
             self.store.set_state(key, state, tr.reason)
             self.emit(StateChanged(key, state=state, reason=tr.reason))
         if state == RECORDING and tr.new_frames and self.live:

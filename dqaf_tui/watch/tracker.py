@@ -25,6 +25,7 @@ from dqaf_tui.errors import EpisodeReadError
 from dqaf_tui.sources.unitree_json import DATA_FILE, UnitreeLiveReader
 
 RECORDING, COMPLETE, ABORTED, FAILED = "recording", "complete", "aborted", "failed"
+_UNSEEN = (-2, 0, 0)  # no signature read yet
 
 
 def signature(path: Path) -> tuple[int, int, int]:
@@ -62,7 +63,7 @@ class Tracker:
     reason: str | None = None
     new_frames: int = 0
     _reader: UnitreeLiveReader | None = None
-    _sig: tuple[int, int, int] = (-2, 0, 0)
+    _sig: tuple[int, int, int] = _UNSEEN
     _changed_at: float = field(default_factory=time.monotonic)
 
     def __post_init__(self) -> None:
@@ -84,7 +85,9 @@ class Tracker:
             return self.state
         sig = signature(self.path)
         if sig != self._sig:
-            self._sig, self._changed_at = sig, time.monotonic()
+            if self._sig != _UNSEEN:  # the first look keeps the age found at start-up
+                self._changed_at = time.monotonic()
+            self._sig = sig
         self.new_frames = 0
         if sig[0] >= 0:
             try:
