@@ -104,7 +104,9 @@ def describe_backends(backends: Backends, models_enabled: bool) -> str:
     """The backends in words for a status bar: ``VLM qwen2.5vl:7b ok``,
     ``VLM offline -> kinematic``, ``kinematic (models off)``."""
     sem = backends.semantic.name if backends.semantic is not None else "none"
-    if sem.startswith("vlm:") or "vlm:" in sem:
-        return f"VLM {sem.split('vlm:', 1)[1].split()[0]} ok"
+    fb = backends.feedback.name
+    llm = f" · LLM {fb.split('llm:', 1)[1].split()[0]}" if "llm:" in fb else ""
+    if "vlm:" in sem:
+        return f"VLM {sem.split('vlm:', 1)[1].split()[0]} ok{llm}"
     base = "kinematic" if sem != "none" else "telemetry only"
-    return f"VLM offline -> {base}" if models_enabled else f"{base} (models off)"
+    return f"VLM offline -> {base}{llm}" if models_enabled else f"{base} (models off)"

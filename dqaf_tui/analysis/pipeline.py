@@ -27,7 +27,7 @@ from dqaf_tui.analysis.backends import FeedbackWriter, SemanticBackend, update_t
 from dqaf_tui.analysis.feedback import TemplateFeedback
 from dqaf_tui.analysis.metrics import METRICS
 from dqaf_tui.analysis.segments import runs, statuses
-from dqaf_tui.analysis.telemetry import TelemetryMeasurement, measure
+from dqaf_tui.analysis.telemetry import TelemetryMeasurement, measure, with_usable_rate
 from dqaf_tui.analysis.thresholds import ResolvedThresholds, resolve
 from dqaf_tui.episode import Episode
 from dqaf_tui.report import (
@@ -107,6 +107,7 @@ def assess(episode: Episode, task: Task, backends: Backends | None = None,
     timings: dict[str, float] = {}
     settings = task.analysis
     t_start = time.perf_counter()
+    episode = with_usable_rate(episode)
 
     meas = _timed(timings, "telemetry", lambda: measure(episode, settings.segment_seconds))
     th = resolve(task)
@@ -142,6 +143,14 @@ def assess(episode: Episode, task: Task, backends: Backends | None = None,
     sem = sc.semantic_subscore(trace)
     completed = sc.plan_completed(trace, len(plan))
     joint = sc.weighted_score({**subs, "semantic": sem}, weights) if sem is not None else tele_score
+    verdict = sc.verdict(errors.major, completed)
+    basis = "telemetry+semantic" if trace else "telemetry"
+    warnings = list(dict.fromkeys([*episode.warnings, *meas.notes]))
+    if not meas.measurable:
+        tele_score = joint = 0.0
+        verdict, basis = "fail", "unmeasurable"
+        warnings.append("no telemetry metric could be computed (no usable arm or hand "
+                        "samples): the episode cannot be judged and does not pass")
     rounded = {k: round(v, 4) for k, v in subs.items() if v is not None}
     if sem is not None:
         rounded["semantic"] = round(sem, 4)
@@ -152,7 +161,7 @@ def assess(episode: Episode, task: Task, backends: Backends | None = None,
             task=task.name, operator=context.operator, duration_s=round(episode.duration, 3),
             frames=episode.n_frames, fps=episode.fps, status=episode.status.value,
             robot=episode.robot.name, cameras=sorted(episode.frames),
-            warnings=list(episode.warnings) + list(meas.inp.notes)),
+            warnings=warnings),
         quality=Quality(score=joint, telemetry_score=tele_score,
                         semantic_score=None if sem is None else round(10 * sem, 3),
                         subscores=rounded),
@@ -160,8 +169,8 @@ def assess(episode: Episode, task: Task, backends: Backends | None = None,
         thresholds=_threshold_info(th),
         segments=segments, semantic_trace=trace, kinematic_trace=kin_trace,
         evidence=items, errors=errors,
-        verdict=sc.verdict(errors.major, completed),  # type: ignore[arg-type]
-        verdict_basis="telemetry+semantic" if trace else "telemetry",
+        verdict=verdict,  # type: ignore[arg-type]
+        verdict_basis=basis,
         plan=plan, plan_completed=completed,
         provenance=Provenance(
             version=__version__,

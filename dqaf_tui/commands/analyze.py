@@ -5,15 +5,24 @@
 - Without ``--json``: a table (episode, duration, score, verdict, errors, worst
   evidence). Progress and warnings go to stderr (a progress bar on a terminal).
 - ``--out DIR``: also writes ``<episode-id>.json`` per episode.
+- ``--jobs N``: with ``--no-vlm``, episodes are assessed in N worker processes
+  (forked after the task, its references and backends are prepared, so they are read
+  once). Default: one per CPU (at most 8) for 8 or more episodes, else 1; always 1
+  when a model server is used. Reading an xr_teleoperate episode is mostly JSON
+  parsing, so a folder of many episodes is CPU-bound. The output is the same in any
+  case, in input order.
 - Exit status: 0 when every episode was assessed, 1 when one or more could not be.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import os
 import sys
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from pathlib import Path
+from typing import Any
 
 import orjson
 
@@ -24,6 +33,7 @@ from dqaf_tui.commands.common import (
 )
 from dqaf_tui.errors import DqafError
 from dqaf_tui.report import Assessment, ReadFailure
+from dqaf_tui.session import Session
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -33,22 +43,123 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="episode folder, folder of episodes, LeRobot dataset or .mcap file")
     p.add_argument("--json", action="store_true", help="one JSON report per line on stdout")
     p.add_argument("--out", type=Path, metavar="DIR", help="write <episode-id>.json files here")
+    p.add_argument("--jobs", type=_jobs, default=0, metavar="N",
+                   help="worker processes with --no-vlm (default: one per CPU for 8+ "
+                        "episodes, else 1)")
     add_assessing_options(p)
     p.set_defaults(run=run)
 
 
-def assess_all(args: argparse.Namespace) -> Iterator[Assessment | ReadFailure]:
-    """Assess every episode under the given paths, in input order."""
+def _jobs(text: str) -> int:
+    try:
+        n = int(text)
+    except ValueError:
+        n = -1
+    if n < 0:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 0, got {text!r}")
+    return n
+
+
+def _assess_one(session: Session, handle: Any) -> Assessment | ReadFailure:
     from dqaf_tui.analysis.pipeline import assess
 
-    session = session_from_args(args)
-    for handle in discover_all(args.paths, session):
+    try:
+        task, source = session.task_for(handle.path)
+        episode = handle.load()
+        return assess(episode, task, session.backends_for(task), session.context(source))
+    except DqafError as e:
+        return ReadFailure(episode={"id": handle.id, "path": str(handle.path)}, error=str(e))
+
+
+def available_cpus() -> int:
+    """CPUs this process may run on."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        return os.cpu_count() or 1
+
+
+def _worker_count(requested: int, session: Session, n: int) -> int:
+    """``--jobs`` as given, or the default (module docstring); 1 without ``fork``."""
+    import multiprocessing
+
+    if n < 2 or session.models.enabled or not sys.platform.startswith("linux") \
+            or "fork" not in multiprocessing.get_all_start_methods():
+        return 1  # model clients and their connections are not shared across a fork
+    if requested:
+        return min(requested, n)
+    return min(available_cpus(), MAX_JOBS, n) if n >= PARALLEL_FROM else 1
+
+
+#: What the forked workers inherit: the session (task, references, backends) and the
+#: episode handles, which hold closures and cannot be pickled.
+_SHARED: tuple[Session, Sequence[Any]] | None = None
+PARALLEL_FROM = 8
+MAX_JOBS = 8
+
+
+def _worker_init() -> None:
+    """Workers leave Ctrl-C to the parent, which stops them, and print nothing: their
+    results go back to the parent, and their copies of stdout/stderr stay untouched."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    sys.stdout = sys.stderr = open(os.devnull, "w")  # noqa: SIM115 (until os._exit)
+
+
+def _work(index: int) -> Assessment | ReadFailure:
+    assert _SHARED is not None
+    session, handles = _SHARED
+    return _assess_one(session, handles[index])
+
+
+def _parallel(session: Session, handles: Sequence[Any], jobs: int
+              ) -> Iterator[Assessment | ReadFailure]:
+    """Start ``jobs`` forked workers on every episode now; the iterator yields the
+    results in input order. A worker that dies leaves the rest to this process."""
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+    from concurrent.futures.process import BrokenProcessPool
+
+    global _SHARED
+    for h in handles:  # read tasks and references once, before the fork
+        with contextlib.suppress(DqafError):  # else the worker reports it
+            session.backends_for(session.task_for(h.path)[0])
+    _SHARED = (session, handles)
+    sys.stdout.flush()
+    sys.stderr.flush()
+    pool = ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("fork"),
+                               initializer=_worker_init)
+    results = pool.map(_work, range(len(handles)))  # submits all: the forks happen here
+
+    def collect() -> Iterator[Assessment | ReadFailure]:
+        global _SHARED
+        done = 0
         try:
-            task, source = session.task_for(handle.path)
-            episode = handle.load()
-            yield assess(episode, task, session.backends_for(task), session.context(source))
-        except DqafError as e:
-            yield ReadFailure(episode={"id": handle.id, "path": str(handle.path)}, error=str(e))
+            for res in results:
+                done += 1
+                yield res
+        except BrokenProcessPool:
+            print("warning: a worker process died: assessing the rest in this process",
+                  file=sys.stderr)
+            for h in handles[done:]:
+                yield _assess_one(session, h)
+        finally:
+            pool.shutdown(wait=True, cancel_futures=True)
+            _SHARED = None
+
+    return collect()
+
+
+def assess_all(args: argparse.Namespace) -> Iterator[Assessment | ReadFailure]:
+    """Assess every episode under the given paths; the results come in input order.
+    With several jobs the workers are started before this returns."""
+    session = session_from_args(args)
+    handles = list(discover_all(args.paths, session))
+    jobs = _worker_count(getattr(args, "jobs", 1), session, len(handles))
+    if jobs > 1:
+        return _parallel(session, handles, jobs)
+    return (_assess_one(session, h) for h in handles)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -60,8 +171,9 @@ def run(args: argparse.Namespace) -> int:
     results: list[Assessment | ReadFailure] = []
     written: set[str] = set()
     failures = 0
+    assessed = assess_all(args)  # before the progress line: workers fork without its thread
     with ProgressReporter(enabled=sys.stderr.isatty()) as progress:
-        for res in assess_all(args):
+        for res in assessed:
             results.append(res)
             ident = res.episode.id if isinstance(res, Assessment) else res.episode["id"]
             if isinstance(res, ReadFailure):

@@ -27,13 +27,16 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from dqaf_tui.analysis.calibration import MIN_EXPERTS, calibrate, relative_ids, write_thresholds
     from dqaf_tui.analysis.telemetry import measure
+    from dqaf_tui.episode import SourceFormat
     from dqaf_tui.sources.detect import discover
     from dqaf_tui.task import load_task
 
     if not 0 < args.percentile <= 100:
         raise UsageError("--percentile must be in (0, 100]")
+    if not args.task.is_file():
+        raise UsageError(f"--task {args.task}: no such task file")
     task = load_task(args.task)
-    measurements, paths, failed = [], [], 0
+    measurements, paths, names, failed = [], [], [], 0
     for path in args.paths:
         try:
             handles = discover(path, robot_hint=task.robot, mcap_topics=task.mcap)
@@ -50,14 +53,16 @@ def run(args: argparse.Namespace) -> int:
                 continue
             measurements.append(measure(ep, task.analysis.segment_seconds))
             paths.append(Path(h.path))
+            # the episodes of a LeRobot dataset share its root: name each one
+            names.append(f"#{h.id}" if h.format is SourceFormat.LEROBOT else "")
     if not measurements:
         print("error: no expert episode could be read: thresholds unchanged", file=sys.stderr)
         return 1
     if len(measurements) < MIN_EXPERTS:
         print(f"warning: only {len(measurements)} expert episodes; {MIN_EXPERTS}+ give "
               "more reliable thresholds", file=sys.stderr)
-    th = calibrate(measurements, relative_ids(paths, args.task), args.percentile,
-                   task.analysis.segment_seconds)
+    ids = [p + n for p, n in zip(relative_ids(paths, args.task), names, strict=True)]
+    th = calibrate(measurements, ids, args.percentile, task.analysis.segment_seconds)
     write_thresholds(args.task, th)
     _print(th, args.task)
     return 1 if failed else 0

@@ -10,6 +10,7 @@ Schemas are sent with ``$defs`` inlined, since not every server grammar follows 
 
 from __future__ import annotations
 
+import math
 from functools import lru_cache
 from typing import Any, Literal
 
@@ -59,7 +60,8 @@ def feedback_answer_model(evidence_ids: tuple[str, ...], plan_len: int, duration
                             description="ids of the evidence items this advice is based on"))
     else:
         cites = (list[str], Field(max_length=0, description="no evidence: empty"))
-    hi = max(0.0, float(duration))
+    # the prompt states the duration to 0.01 s: accept that rounding, up to 0.01 s over
+    hi = max(0.0, math.ceil(float(duration) * 100.0) / 100.0)
     item = create_model(
         "FeedbackAnswerItem", __config__=_STRICT,
         what=(str, Field(min_length=1, max_length=WHAT_MAX, description="what went wrong")),

@@ -249,6 +249,8 @@ class Engine:
             try:
                 self._analyze(key)
             except Exception as e:  # one bad episode never stops the others
+                if self._stop.is_set():
+                    return  # stopping: the store may be closed; resumed at the next start
                 reason = str(e) if isinstance(e, DqafError) else f"{type(e).__name__}: {e}"
                 self.store.set_state(key, FAILED, reason)
                 self.emit(StateChanged(key, state=FAILED, reason=reason))
@@ -264,7 +266,8 @@ class Engine:
         self.emit(StateChanged(key, state="analyzing"))
         ep = tr.episode()
         if ep is None:
-            raise DqafError(f"{tr.path}: holds no complete frame")
+            why = "; ".join(tr.problems)
+            raise DqafError(f"{tr.path}: holds no complete frame" + (f" ({why})" if why else ""))
         task, source = self.session.task_for(tr.path)
         live = self.lives.pop(key, None)
         if live is not None:

@@ -109,6 +109,11 @@ class Tracker:
         return self.state
 
     @property
+    def problems(self) -> list[str]:
+        """What the incremental parser found wrong in data.json, in words."""
+        return list(self._reader.tail.problems) if self._reader is not None else []
+
+    @property
     def n_frames(self) -> int:
         return self._reader.n_frames if self._reader is not None else 0
 
