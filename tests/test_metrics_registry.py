@@ -12,7 +12,13 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from dqaf_tui.analysis.metrics import METRICS, MetricConfig, MetricInput, compute
+from dqaf_tui.analysis.metrics import (
+    METRICS,
+    STILL_FOR_SMOOTHNESS,
+    MetricConfig,
+    MetricInput,
+    compute,
+)
 from dqaf_tui.episode import Episode, SourceFormat
 from dqaf_tui.robots import generic_profile, get_profile
 
@@ -193,7 +199,12 @@ def test_every_metric_is_finite_on_the_real_episodes(real_data_dir: Path) -> Non
         for name in METRICS:
             v = vals.episode[name]
             assert v is not None and math.isfinite(v), (f.name, name)
-            assert np.isfinite(vals.windows[name][:-1]).all(), (f.name, name)
+            w = vals.windows[name][:-1]
+            if name == "ldlj":  # not judged where the arms are still (registry rule)
+                still = vals.windows["static_fraction"][:-1] >= STILL_FOR_SMOOTHNESS
+                assert np.isfinite(w[~still]).all() and np.isnan(w[still]).all(), f.name
+            else:
+                assert np.isfinite(w).all(), (f.name, name)
         # Clean demonstrations: no limit contact, one grasp and release or so of
         # the right hand (the left never moves), some pauses but no long stall.
         assert vals.episode["action_saturation"] == 0.0

@@ -49,10 +49,20 @@ def test_two_consecutive_exceeds_are_one_major() -> None:
     assert rs[0].peak == pytest.approx(1.2)
 
 
-def test_three_scattered_exceeds_make_each_run_major() -> None:
-    vals = np.array([1.1, 0.1, 1.1, 0.1, 1.1])
+def test_three_scattered_exceeds_are_one_major_repeated_run() -> None:
+    vals = np.array([1.1, 0.1, 1.12, 0.1, 1.1])
+    (r,) = runs("ldlj", vals, statuses(vals, 1.0), 1.0, 0.5)
+    assert r.severity == "major" and r.segments == (0, 2, 4)
+    assert r.peak == pytest.approx(1.12)
+
+
+def test_two_scattered_exceeds_stay_minor_and_a_long_run_counts_apart() -> None:
+    vals = np.array([1.1, 0.1, 1.1, 0.1])
+    assert [r.severity for r in runs("ldlj", vals, statuses(vals, 1.0), 1.0, 0.5)] == [
+        "minor", "minor"]
+    vals = np.array([1.1, 0.1, 1.2, 1.2, 0.1, 1.1])  # a 2-run plus two isolated: 4 segments
     rs = runs("ldlj", vals, statuses(vals, 1.0), 1.0, 0.5)
-    assert [r.severity for r in rs] == ["major"] * 3
+    assert [(r.segments, r.severity) for r in rs] == [((0, 5), "major"), ((2, 3), "major")]
 
 
 def test_single_exceed_beyond_spread_is_major() -> None:
@@ -61,10 +71,12 @@ def test_single_exceed_beyond_spread_is_major() -> None:
     assert r.severity == "major"
 
 
-def test_near_and_exceed_neighbours_form_one_run() -> None:
+def test_near_neighbours_stay_apart_from_the_exceeding_run() -> None:
     vals = np.array([0.95, 1.3, 1.3, 0.95, 0.1])  # near, exceed, exceed, near
     rs = runs("static_fraction", vals, statuses(vals, 1.0), 1.0, 1.0)
-    assert len(rs) == 1 and rs[0].segments == (0, 1, 2, 3) and rs[0].severity == "major"
+    assert [(r.status, r.segments) for r in rs] == [
+        ("near", (0,)), ("exceed", (1, 2)), ("near", (3,))]
+    assert rs[1].severity == "major" and not rs[0].is_error
 
 
 def test_near_only_run_is_not_an_error() -> None:

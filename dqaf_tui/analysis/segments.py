@@ -10,17 +10,16 @@ Status of metric k in segment j with threshold ``theta`` (``method.md``):
 - ``ok`` otherwise (and for undefined values).
 
 R3 (robustness to transients), per metric: the exceeding segments form runs of
-consecutive segments. A run is **major** when it spans 2+ segments, when the metric
-exceeds in 3+ segments anywhere in the episode, or when one of its segments lies beyond
-the threshold by more than the metric's spread (subscore 0 there: a real event, not a
-transient). Otherwise (an isolated, marginal exceed) the run is **minor**. One run is
-one error.
+consecutive segments. A run is **major** when it spans 2+ segments, or when its segment
+lies beyond the threshold by more than the metric's spread (subscore 0 there: a real
+event, not a transient). An isolated, marginal exceed is **minor**, unless the metric
+exceeds in 3+ segments of the episode: then the isolated exceeds together are one
+**major** run (repeated). One run is one error.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from itertools import pairwise
 
 import numpy as np
 
@@ -79,10 +78,11 @@ def statuses(values: np.ndarray, theta: float, nu: float = 0.1) -> list[str]:
 
 @dataclass(frozen=True)
 class Run:
-    """Consecutive non-ok segments of one metric (one evidence item, at most one error)."""
+    """Consecutive segments of one metric with one non-ok status (one evidence item,
+    at most one error)."""
 
     metric: str
-    status: str                 # "exceed" if any segment exceeds, else "near"
+    status: str                 # "exceed" or "near"
     segments: tuple[int, ...]
     peak: float                 # worst value in the run
     severity: str               # "major" | "minor"; a near-only run is a minor risk, not an error
@@ -95,44 +95,44 @@ class Run:
 
 def runs(metric: str, values: np.ndarray, status: list[str], theta: float,
          spread: float) -> list[Run]:
-    """Group consecutive non-ok segments into runs and apply R3 (module docstring).
+    """Group consecutive segments of one status into runs and apply R3 (module docstring).
 
-    Adjacent ``near`` and ``exceed`` segments belong to one run, so a 6 s stall is one
-    item; its severity is decided by its exceeding segments.
+    A run holds consecutive segments of one status: a 6 s stall over three exceeding
+    segments is one item. ``near`` neighbours of an exceeding run stay separate risks,
+    so that a violation's window is where the metric was over its threshold (with the
+    10 % band, a log-scale metric is ``near`` in much of a normal episode). Isolated
+    marginal exceedances that recur (3+ exceeding segments in the episode) are merged
+    into one major run: the recurrence is one error, not one per segment.
     """
     v = np.asarray(values, dtype=np.float64)
     groups: list[list[int]] = []
     for j, s in enumerate(status):
         if s == "ok":
             continue
-        if groups and groups[-1][-1] == j - 1:
+        if groups and groups[-1][-1] == j - 1 and status[groups[-1][-1]] == s:
             groups[-1].append(j)
         else:
             groups.append([j])
     n_exceed = sum(1 for s in status if s == "exceed")
-    out = []
+    out: list[Run] = []
+    isolated: list[int] = []
     for segs in groups:
         peak = float(np.nanmax(v[segs]))
-        exc = [j for j in segs if status[j] == "exceed"]
-        if not exc:
+        if status[segs[0]] != "exceed":
             out.append(Run(metric, "near", tuple(segs), peak, "minor", "near the threshold"))
-            continue
-        longest = _longest_consecutive(exc)
-        if longest >= 2:
-            sev, why = "major", f"{longest} consecutive segments over the threshold"
-        elif n_exceed >= 3:
-            sev, why = "major", f"over the threshold in {n_exceed} segments of the episode"
+        elif len(segs) >= 2:
+            out.append(Run(metric, "exceed", tuple(segs), peak, "major",
+                           f"{len(segs)} consecutive segments over the threshold"))
         elif peak > theta + spread:
-            sev, why = "major", "beyond the threshold by more than the experts' spread"
+            out.append(Run(metric, "exceed", tuple(segs), peak, "major",
+                           "beyond the threshold by more than the experts' spread"))
         else:
-            sev, why = "minor", "isolated, marginal exceedance"
-        out.append(Run(metric, "exceed", tuple(segs), peak, sev, why))
-    return out
-
-
-def _longest_consecutive(idx: list[int]) -> int:
-    best = cur = 1
-    for a, b in pairwise(idx):
-        cur = cur + 1 if b == a + 1 else 1
-        best = max(best, cur)
-    return best
+            isolated.append(segs[0])
+    if isolated and n_exceed >= 3:
+        out.append(Run(metric, "exceed", tuple(isolated), float(np.nanmax(v[isolated])),
+                       "major", f"over the threshold again and again ({n_exceed} segments "
+                       "of the episode)"))
+    else:
+        out += [Run(metric, "exceed", (j,), float(v[j]), "minor",
+                    "isolated, marginal exceedance") for j in isolated]
+    return sorted(out, key=lambda r: r.segments[0])

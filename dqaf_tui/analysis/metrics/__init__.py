@@ -18,6 +18,11 @@ one class with ``steps`` and ``window`` and one line in ``METRICS``.
 
 Undefined values are ``None`` at the episode level and NaN in the window arrays; no
 metric ever returns NaN or inf as a value.
+
+One rule joins two metrics: LDLJ is undefined in a window where the arms are static
+``STILL_FOR_SMOOTHNESS`` (80 %) of the time or more. The jerk of a held pose is the
+jerk of tracking noise (an idle real G1 arm scores about as high as tremor), so a stall
+would be reported twice, once as jerky motion; it is the static fraction's to report.
 """
 
 from __future__ import annotations
@@ -36,6 +41,8 @@ from dqaf_tui.analysis.metrics.static import StaticFraction
 
 __all__ = ["METRICS", "Metric", "MetricConfig", "MetricInput", "MetricValues",
            "StepEvidence", "compute"]
+
+STILL_FOR_SMOOTHNESS = 0.8
 
 METRICS: dict[str, Metric] = {
     m.name: m for m in (Saturation(), Ldlj(), Chatter(), StaticFraction())
@@ -88,4 +95,15 @@ def compute(inp: MetricInput, windows: Sequence[tuple[int, int]]) -> MetricValue
         undefined = int(np.isnan(vals).sum())
         if undefined and episode[name] is not None:
             notes.append(f"{name}: undefined in {undefined} of {len(bounds)} windows")
+    _no_smoothness_when_still(per_window, notes)
     return MetricValues(episode, per_window, evidence, notes)
+
+
+def _no_smoothness_when_still(per_window: dict[str, np.ndarray], notes: list[str]) -> None:
+    """LDLJ -> NaN where the static fraction is >= ``STILL_FOR_SMOOTHNESS`` (module doc)."""
+    still = per_window["static_fraction"] >= STILL_FOR_SMOOTHNESS
+    hide = still & np.isfinite(per_window["ldlj"])
+    if hide.any():
+        per_window["ldlj"] = np.where(hide, np.nan, per_window["ldlj"])
+        notes.append(f"ldlj: not judged in {int(hide.sum())} windows where the arms were "
+                     f"still {STILL_FOR_SMOOTHNESS:.0%} of the time or more")
