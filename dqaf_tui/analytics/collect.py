@@ -21,7 +21,6 @@ storing it the way the watcher does (``upsert_episode(..., state="analyzing")`` 
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 import time
 from collections.abc import Callable
@@ -29,10 +28,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from dqaf_tui.commands.common import add_model_options, checked_task_file, model_options
 from dqaf_tui.episode import SourceFormat
 from dqaf_tui.errors import DqafError, UsageError
 from dqaf_tui.fingerprint import fingerprint
-from dqaf_tui.session import ModelOptions, Session
+from dqaf_tui.session import Session
 from dqaf_tui.store import Store, default_state_dir
 from dqaf_tui.task import Task
 from dqaf_tui.watch.discovery import key_of
@@ -57,24 +57,12 @@ def add_store_options(p: argparse.ArgumentParser, task_help: str | None = None,
                    help="assess every episode again, even when its assessment is current")
     p.add_argument("--task", metavar=task_metavar, help=task_help or (
         "task file for episodes still to assess (default: task.toml next to the episodes)"))
-    p.add_argument("--no-vlm", action="store_true",
-                   help="contact no model server: kinematic progress and template feedback")
-    p.add_argument("--vlm-model", metavar="NAME", help="Ollama vision model tag")
-    p.add_argument("--llm-model", metavar="NAME", help="Ollama text model tag for feedback")
-    p.add_argument("--ollama-host", metavar="HOST",
-                   help="model server (default: $OLLAMA_HOST or 127.0.0.1:11434)")
+    add_model_options(p)
 
 
 def session_for(args: argparse.Namespace, task_file: Path | None) -> Session:
     """The Session of an analytics command (no operator: these commands record none)."""
-    if task_file is not None and not task_file.is_file():
-        raise UsageError(f"--task {task_file}: no such task file")
-    models = ModelOptions(
-        enabled=not getattr(args, "no_vlm", True),
-        host=getattr(args, "ollama_host", None) or os.environ.get("OLLAMA_HOST"),
-        vlm_model=getattr(args, "vlm_model", None),
-        llm_model=getattr(args, "llm_model", None))
-    return Session(task_file=task_file, models=models)
+    return Session(task_file=checked_task_file(task_file), models=model_options(args))
 
 
 def task_file_of(args: argparse.Namespace) -> Path | None:
