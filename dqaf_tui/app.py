@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import sys
 import threading
 from dataclasses import replace
 from pathlib import Path
@@ -35,6 +36,8 @@ from dqaf_tui.screens.startup import EngineFactory, Started, decision_counts, op
 from dqaf_tui.screens.station import DetailReader, EpisodeDetail
 from dqaf_tui.widgets.frame_view import warm_up
 from dqaf_tui.widgets.status_bar import StatusInfo
+
+UI_SWITCH_INTERVAL_S = 0.001
 
 DONE = {"accept": "accepted", "redo": "marked for redo (kept on disk)", "undo": "undone"}
 
@@ -81,6 +84,10 @@ class DqafApp(App[int]):
         return QueueScreen()
 
     def on_mount(self) -> None:
+        # The engine's threads share the interpreter with the event loop: a 1 ms switch
+        # interval (default 5 ms) lets a key press reach the screen sooner while an
+        # analysis runs (bench/bench_tui.py: median 126 -> 86 ms with a busy thread).
+        sys.setswitchinterval(UI_SWITCH_INTERVAL_S)
         loaded = self._keys if self._keys is not None else k.load_keymap()
         self.set_keymap(loaded.keys)
         self.keys_in_use = {**k.DEFAULT_KEYS, **loaded.keys}
