@@ -36,7 +36,7 @@ from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
 
-from ollama_server import FakeOllama
+from ollama_server import FakeOllama, feedback_answer
 
 from dqaf_tui.analysis.pipeline import assess
 from dqaf_tui.events import Assessed, Event
@@ -58,20 +58,6 @@ def vlm_answer(req: dict[str, Any], duration: float) -> str:
     pos = min(0.999, t / duration) * n
     return json.dumps({"subtask": 1 + int(pos), "completion": int(100 * (pos % 1)),
                        "rationale": f"step {1 + int(pos)} at t={t:.1f} s", "anomaly": False})
-
-
-def feedback_answer(req: dict[str, Any]) -> str:
-    """One item per evidence item (as many as the schema allows), or one for the episode."""
-    payload = json.loads(req["messages"][1]["content"])
-    items_schema = req["format"]["properties"]["items"]
-    hi = items_schema["items"]["properties"]["t_end"]["maximum"]
-    items = [{"what": f"{e['metric']} {e['status']}", "subtask": e.get("subtask"),
-              "t_start": min(e["t_start"], hi), "t_end": min(e["t_end"], hi),
-              "change": "move steadily", "evidence": [e["id"]], "severity": e["severity"]}
-             for e in payload["evidence"][:items_schema["maxItems"]]]
-    return json.dumps({"items": items or [{
-        "what": "no problem seen", "subtask": None, "t_start": 0.0, "t_end": hi,
-        "change": "keep going like this", "evidence": [], "severity": "minor"}]})
 
 
 class Waiter:

@@ -94,6 +94,22 @@ def example_for(schema: dict[str, Any]) -> Any:
     return None
 
 
+def feedback_answer(req: dict[str, Any]) -> str:
+    """A valid feedback answer: one item per evidence item (as many as the schema allows)
+    citing it with its window, or one minor item for the whole episode. The window is
+    bounded by the schema's limit (the prompt's ``duration_s`` is rounded)."""
+    payload = json.loads(req["messages"][1]["content"])
+    items_schema = req["format"]["properties"]["items"]
+    hi = items_schema["items"]["properties"]["t_end"]["maximum"]
+    items = [{"what": f"{e['metric']} {e['status']}", "subtask": e.get("subtask"),
+              "t_start": min(e["t_start"], hi), "t_end": min(e["t_end"], hi),
+              "change": "move steadily", "evidence": [e["id"]], "severity": e["severity"]}
+             for e in payload["evidence"][:items_schema["maxItems"]]]
+    return json.dumps({"items": items or [{
+        "what": "no problem seen", "subtask": None, "t_start": 0.0, "t_end": hi,
+        "change": "keep going like this", "evidence": [], "severity": "minor"}]})
+
+
 def estimate_prompt_tokens(req: dict[str, Any]) -> int:
     """A stand-in ``prompt_eval_count``: 4 characters per token, 256 tokens per image."""
     return sum(len(m.get("content") or "") // 4 + 256 * len(m.get("images") or [])

@@ -30,10 +30,9 @@ import threading
 import time
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
 
 import pytest
-from ollama_server import TEXT, FakeOllama
+from ollama_server import TEXT, FakeOllama, feedback_answer
 
 from dqaf_tui.fingerprint import fingerprint
 from dqaf_tui.report import Assessment
@@ -61,22 +60,6 @@ def watch_cmd(root: Path, state: Path, host: str, *extra: str) -> list[str]:
     return [sys.executable, "-m", "dqaf_tui", "watch", str(root), "--headless",
             "--ollama-host", host, "--llm-model", "llm-test", "--quiet-seconds", "1.5",
             "--state-dir", str(state), *extra]
-
-
-def feedback_answer(req: dict[str, Any]) -> str:
-    """A valid feedback answer: one item per evidence item (as many as the schema allows)
-    citing it with its window, or one minor item for the whole episode. The window is
-    bounded by the schema's limit (the prompt's ``duration_s`` is rounded)."""
-    payload = json.loads(req["messages"][1]["content"])
-    items_schema = req["format"]["properties"]["items"]
-    hi = items_schema["items"]["properties"]["t_end"]["maximum"]
-    items = [{"what": f"{e['metric']} {e['status']}", "subtask": e.get("subtask"),
-              "t_start": min(e["t_start"], hi), "t_end": min(e["t_end"], hi),
-              "change": "move steadily", "evidence": [e["id"]], "severity": e["severity"]}
-             for e in payload["evidence"][:items_schema["maxItems"]]]
-    return json.dumps({"items": items or [{
-        "what": "no problem seen", "subtask": None, "t_start": 0.0, "t_end": hi,
-        "change": "keep going like this", "evidence": [], "severity": "minor"}]})
 
 
 def checksums(root: Path) -> dict[str, str]:
