@@ -176,30 +176,42 @@ def align_causal(cost: np.ndarray, params: AlignParams | None = None,
     out = np.zeros((r, n_q), dtype=np.int64)
     if n_q == 0 or m == 0:
         return out[0] if cost.ndim == 2 else out
+    n_adv, n_ret = p.max_advance + 1, min(p.max_retreat, m - 1)
+    # Each mode's entry costs live in a buffer padded with inf (F on the left, B on the
+    # right), so the d-row shifts of the recursion are the rows of one strided view and
+    # every transition of a step is one array operation.
+    fbuf = np.full((r, m + n_adv - 1), np.inf)
+    bbuf = np.full((r, m + n_ret), np.inf)
+    step = fbuf.strides[1]
+    f_shift = np.lib.stride_tricks.as_strided(  # f_shift[d, :, j] = into_f[:, j - d]
+        fbuf[:, n_adv - 1:], (n_adv, r, m), (-step, fbuf.strides[0], step), writeable=False)
+    b_shift = np.lib.stride_tricks.as_strided(  # b_shift[d - 1, :, j] = into_b[:, j + d]
+        bbuf[:, 1:], (n_ret, r, m), (step, bbuf.strides[0], step), writeable=False)
+    into_f, into_b = fbuf[:, n_adv - 1:], bbuf[:, :m]
+    retreat = (p.retreat_cost * np.arange(1, n_ret + 1))[:, None, None]
     fwd = np.full((r, m), np.inf)
     fwd[:, 0] = 0.0
     bwd = np.full((r, m), np.inf)
     rows = np.arange(r)
     mob = np.ones(n_q) if mobility is None else np.clip(mobility, 0.0, 1.0)
-    skips = [p.skip_cost * (d - 1) for d in range(2, p.max_advance + 1)]
+    adv = np.empty((n_q, n_adv, 1, 1))  # a(d) of every step
+    adv[:, 0, 0, 0] = p.pause_cost * mob
+    adv[:, 1:, 0, 0] = (p.still_cost * (1.0 - mob))[:, None] \
+        + p.skip_cost * np.arange(n_adv - 1)[None, :]
+    pauses = adv[:, 0, 0, 0].tolist()
     for n in range(n_q):
-        still = p.still_cost * (1.0 - mob[n])
-        adv = [p.pause_cost * mob[n], still] + [still + s for s in skips]
-        into_f = np.minimum(fwd, bwd + p.switch_cost)
-        into_b = np.minimum(bwd, fwd + p.switch_cost)
-        new_f = np.empty((r, m))
-        new_f[:] = fwd.min(axis=1, keepdims=True) + p.jump_cost
-        for d, a in enumerate(adv):
-            if d < m:
-                np.minimum(new_f[:, d:], into_f[:, :m - d] + a, out=new_f[:, d:])
-        new_b = bwd + adv[0]
-        for d in range(1, min(p.max_retreat, m - 1) + 1):
-            np.minimum(new_b[:, :m - d], into_b[:, d:] + p.retreat_cost * d,
-                       out=new_b[:, :m - d])
+        pause = pauses[n]
+        np.minimum(fwd, bwd + p.switch_cost, out=into_f)
+        np.minimum(bwd, fwd + p.switch_cost, out=into_b)
+        new_f = (f_shift + adv[n]).min(axis=0)
+        np.minimum(new_f, fwd.min(axis=1, keepdims=True) + p.jump_cost, out=new_f)
+        new_b = bwd + pause
+        if n_ret:
+            np.minimum(new_b, (b_shift + retreat).min(axis=0), out=new_b)
         new_f += batch[:, n]
         new_b += batch[:, n]
         both = np.minimum(new_f, new_b)
-        j = np.argmin(both, axis=1)
+        j = both.argmin(axis=1)
         out[:, n] = j
         best = both[rows, j][:, None]
         fwd, bwd = new_f - best, new_b - best  # only differences matter

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import gc
 import os
 import sys
 from collections.abc import Iterator, Sequence
@@ -157,6 +158,10 @@ def assess_all(args: argparse.Namespace) -> Iterator[Assessment | ReadFailure]:
     session = session_from_args(args)
     handles = list(discover_all(args.paths, session))
     jobs = _worker_count(getattr(args, "jobs", 1), session, len(handles))
+    # Everything alive now (modules, the task, the handles) lives until the end: the
+    # garbage collector need not traverse it again on every collection, nor the
+    # workers copy it (their copy-on-write pages stay shared).
+    gc.freeze()
     if jobs > 1:
         return _parallel(session, handles, jobs)
     return (_assess_one(session, h) for h in handles)

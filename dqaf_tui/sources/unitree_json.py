@@ -12,8 +12,10 @@ Reads exactly what ``teleop/utils/episode_writer.py`` writes (``recording-format
   naming the field and counting the frames affected; images referenced but absent
   are reported and skipped.
 
-A complete file is parsed in one ``orjson`` call; one that ``orjson`` rejects
-(unterminated, ``NaN`` literals, invalid UTF-8) goes through the incremental parser.
+A complete file in the recorder's common layout is decoded against its schema in one
+pass (``unitree_typed``); any other complete file is parsed in one ``orjson`` call and
+converted with checks; one that ``orjson`` rejects (unterminated, ``NaN`` literals,
+invalid UTF-8) goes through the incremental parser.
 Frames are converted to arrays in bulk, one ``numpy`` call per body part.
 
 :class:`UnitreeLiveReader` is the incremental form for a growing episode: each
@@ -39,7 +41,9 @@ from dqaf_tui.episode import Episode, EpisodeStatus, SourceFormat
 from dqaf_tui.errors import EpisodeReadError
 from dqaf_tui.robots import HANDS, PART_ORDER, BodyPart, RobotProfile, profile_for_ee_length
 from dqaf_tui.sources.frames import JpegFrames
+from dqaf_tui.sources.gc_pause import paused_gc
 from dqaf_tui.sources.json_tail import DataJsonTail
+from dqaf_tui.sources.unitree_typed import TypedColumns, decode_typed
 
 DATA_FILE = "data.json"
 _KEYS = {BodyPart.LEFT_ARM: ("left_arm",), BodyPart.RIGHT_ARM: ("right_arm",),
@@ -71,6 +75,18 @@ def _qpos(group: dict[str, Any], keys: tuple[str, ...]) -> Any:
     return v.get("qpos") if type(v) is dict else None
 
 
+def _qpos_column(groups: list[dict[str, Any]], keys: tuple[str, ...]) -> list[Any]:
+    """``_qpos(g, keys)`` of every group. The common case (every group holds the part's
+    object under its first key, each with a ``qpos``) is one comprehension; anything
+    else (an older key, a missing, null or malformed part) goes through ``_qpos`` per
+    group, so both give the same values."""
+    first = keys[0]
+    try:
+        return [g[first]["qpos"] for g in groups]
+    except (KeyError, TypeError):
+        return [_qpos(g, keys) for g in groups]
+
+
 def _to_array(qs: list[Any], k: int) -> tuple[np.ndarray, np.ndarray]:
     """(values (m, k) with NaN rows where invalid, valid mask (m,)) for ``qpos`` values.
 
@@ -84,16 +100,28 @@ def _to_array(qs: list[Any], k: int) -> tuple[np.ndarray, np.ndarray]:
         ok = [o and all(type(x) in _NUMBER for x in q) for q, o in zip(qs, ok, strict=True)]
         flat = list(chain.from_iterable(compress(qs, ok)))
     mask = np.asarray(ok, dtype=bool)
-    out = np.full((m, k), np.nan)
     try:
-        out[mask] = np.asarray(flat, dtype=np.float64).reshape(-1, k)
-    except OverflowError:  # an integer beyond float range: convert row by row
+        values = np.asarray(flat, dtype=np.float64).reshape(-1, k)
+        if len(values) == m:
+            return values, mask
+        out = np.full((m, k), np.nan)
+        out[mask] = values
+    except OverflowError:
+        out = np.full((m, k), np.nan)  # an integer beyond float range: convert row by row
         for i in np.flatnonzero(mask):
             try:
                 out[i] = np.asarray(qs[i], dtype=np.float64)
             except OverflowError:
                 mask[i] = False
     return out, mask
+
+
+def _robot_notes(hand_values: int, hint: str | None) -> list[str]:
+    """What the reader assumed in choosing the robot profile."""
+    if hint is None and hand_values == 6:
+        return ["6 hand values per side: Inspire assumed (set robot = \"g1_brainco\" "
+                "in the task file for BrainCo hands)"]
+    return []
 
 
 @dataclass
@@ -114,6 +142,14 @@ class FrameRows:
     _state: list[np.ndarray] = field(default_factory=list)
     _command: list[np.ndarray] = field(default_factory=list)
     _pending: list[dict[str, Any]] = field(default_factory=list)
+
+    @classmethod
+    def of_columns(cls, cols: TypedColumns, robot_hint: str | None, path: Path) -> FrameRows:
+        """The rows of a recording decoded by ``unitree_typed`` (nothing to report but
+        the robot choice)."""
+        return cls(robot=cols.robot, robot_hint=robot_hint, path=path, idx=cols.idx,
+                   colors=cols.colors, notes=_robot_notes(cols.hand_values, robot_hint),
+                   _state=[cols.state], _command=[cols.command])
 
     def arrays(self) -> tuple[np.ndarray, np.ndarray]:
         """New (N, D) state and command arrays of every frame added so far."""
@@ -147,9 +183,7 @@ class FrameRows:
             self.robot = profile_for_ee_length(n, self.robot_hint)
         except (ValueError, KeyError) as e:
             raise EpisodeReadError(self.path, str(e).strip("'\"")) from None
-        if self.robot_hint is None and n == 6:
-            self.notes.append("6 hand values per side: Inspire assumed (set robot = "
-                              "\"g1_brainco\" in the task file for BrainCo hands)")
+        self.notes.extend(_robot_notes(n, self.robot_hint))
 
     def add(self, frames: list[Any]) -> int:
         """Convert frames (data entries); returns how many rows were added."""
@@ -202,7 +236,7 @@ class FrameRows:
                 if not k:
                     continue
                 keys = _KEYS[part]
-                vals, ok = _to_array([_qpos(g, keys) for g in groups], k)
+                vals, ok = _to_array(_qpos_column(groups, keys), k)
                 out[:, col:col + k] = vals
                 name = f"{kind}.{keys[-1] if self.hand_key == 'hand' else keys[0]}.qpos"
                 self.bad[name] += int(np.count_nonzero(~ok & np.asarray(present)))
@@ -344,16 +378,20 @@ def read_unitree_episode(folder: Path | str, robot: str | None = None,
         raise EpisodeReadError(data, f"cannot be read ({e.strerror or e})") from None
     if not raw.strip():
         raise EpisodeReadError(data, "is empty")
-    try:
-        doc = orjson.loads(raw)
-    except orjson.JSONDecodeError:
-        doc = None  # NaN literals (stdlib json writes them) or an unterminated file
-    rows = FrameRows(robot_hint=robot, path=data)
-    if isinstance(doc, dict) and isinstance(doc.get("data"), list):
-        rows.add(doc["data"])
-        return _build(folder, doc, rows, EpisodeStatus.COMPLETE, [])
-    tail = DataJsonTail(data)
-    rows.add(tail.feed(raw))
+    with paused_gc():
+        if (cols := decode_typed(raw, robot)) is not None:
+            return _build(folder, cols.header, FrameRows.of_columns(cols, robot, data),
+                          EpisodeStatus.COMPLETE, [])
+        try:
+            doc = orjson.loads(raw)
+        except orjson.JSONDecodeError:
+            doc = None  # NaN literals (stdlib json writes them) or an unterminated file
+        rows = FrameRows(robot_hint=robot, path=data)
+        if isinstance(doc, dict) and isinstance(doc.get("data"), list):
+            rows.add(doc["data"])
+            return _build(folder, doc, rows, EpisodeStatus.COMPLETE, [])
+        tail = DataJsonTail(data)
+        rows.add(tail.feed(raw))
     ep = _build(folder, tail.header, rows,
                 EpisodeStatus.COMPLETE if tail.terminated else unterminated, tail.problems)
     if not tail.terminated:
@@ -380,11 +418,13 @@ class UnitreeLiveReader:
         self.rows = FrameRows(robot_hint=robot, path=data)
 
     def poll(self) -> int:
-        try:
-            frames = self.tail.poll()
-        except OSError as e:
-            raise EpisodeReadError(self.tail.path, f"cannot be read ({e.strerror or e})") from None
-        return self.rows.add(frames)
+        with paused_gc():
+            try:
+                frames = self.tail.poll()
+            except OSError as e:
+                raise EpisodeReadError(self.tail.path,
+                                       f"cannot be read ({e.strerror or e})") from None
+            return self.rows.add(frames)
 
     @property
     def terminated(self) -> bool:
