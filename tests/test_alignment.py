@@ -80,3 +80,12 @@ def test_follows_a_time_warped_copy_and_a_regression():
     assert abs(j[29] - 19) <= 1               # the slow stretch absorbed
     assert j[36] < j[30] - 3                  # the regression is followed backwards
     assert abs(j[-1] - 29) <= 1               # and the end is reached
+
+
+def test_long_queries_equal_the_formula_too():
+    """Past the renormalization of the running costs (every 64 rows)."""
+    rng = np.random.default_rng(3)
+    cost = rng.random((300, 20)) * 2.0
+    mobility = rng.random(300)
+    assert align_causal(cost, None, mobility).tolist() == \
+        _by_the_formula(cost, AlignParams(), mobility)

@@ -177,44 +177,44 @@ def align_causal(cost: np.ndarray, params: AlignParams | None = None,
     if n_q == 0 or m == 0:
         return out[0] if cost.ndim == 2 else out
     n_adv, n_ret = p.max_advance + 1, min(p.max_retreat, m - 1)
-    # Each mode's entry costs live in a buffer padded with inf (F on the left, B on the
-    # right), so the d-row shifts of the recursion are the rows of one strided view and
-    # every transition of a step is one array operation.
-    fbuf = np.full((r, m + n_adv - 1), np.inf)
-    bbuf = np.full((r, m + n_ret), np.inf)
-    step = fbuf.strides[1]
-    f_shift = np.lib.stride_tricks.as_strided(  # f_shift[d, :, j] = into_f[:, j - d]
-        fbuf[:, n_adv - 1:], (n_adv, r, m), (-step, fbuf.strides[0], step), writeable=False)
-    b_shift = np.lib.stride_tricks.as_strided(  # b_shift[d - 1, :, j] = into_b[:, j + d]
-        bbuf[:, 1:], (n_ret, r, m), (step, bbuf.strides[0], step), writeable=False)
-    into_f, into_b = fbuf[:, n_adv - 1:], bbuf[:, :m]
+    # The two modes are the two planes of one (2, R, M) array, and their entry costs
+    # (into F: min(F, B + s); into B: min(B, F + s)) are written into the middle of a
+    # buffer padded with inf on both sides, so that the d-row shifts of the recursion
+    # are the rows of a strided view: every transition of a step is one array operation.
+    pad = max(n_adv - 1, n_ret, 1)
+    buf = np.full((2, r, pad + m + pad), np.inf)
+    into = buf[:, :, pad:pad + m]
+    _, s_ref, s_col = buf.strides
+    f_shift = np.lib.stride_tricks.as_strided(  # f_shift[d, :, j] = into_F[:, j - d]
+        buf[0, :, pad:], (n_adv, r, m), (-s_col, s_ref, s_col), writeable=False)
+    b_shift = np.lib.stride_tricks.as_strided(  # b_shift[d - 1, :, j] = into_B[:, j + d]
+        buf[1, :, pad + 1:], (n_ret, r, m), (s_col, s_ref, s_col), writeable=False)
     retreat = (p.retreat_cost * np.arange(1, n_ret + 1))[:, None, None]
-    fwd = np.full((r, m), np.inf)
-    fwd[:, 0] = 0.0
-    bwd = np.full((r, m), np.inf)
-    rows = np.arange(r)
+    least = np.minimum.reduce  # the ufunc itself: no wrapper per call in the loop
     mob = np.ones(n_q) if mobility is None else np.clip(mobility, 0.0, 1.0)
     adv = np.empty((n_q, n_adv, 1, 1))  # a(d) of every step
     adv[:, 0, 0, 0] = p.pause_cost * mob
     adv[:, 1:, 0, 0] = (p.still_cost * (1.0 - mob))[:, None] \
         + p.skip_cost * np.arange(n_adv - 1)[None, :]
     pauses = adv[:, 0, 0, 0].tolist()
+    cur, nxt = np.full((2, r, m), np.inf), np.empty((2, r, m))
+    cur[0, :, 0] = 0.0
+    swapped = np.empty((2, r, m))
     for n in range(n_q):
-        pause = pauses[n]
-        np.minimum(fwd, bwd + p.switch_cost, out=into_f)
-        np.minimum(bwd, fwd + p.switch_cost, out=into_b)
-        new_f = (f_shift + adv[n]).min(axis=0)
-        np.minimum(new_f, fwd.min(axis=1, keepdims=True) + p.jump_cost, out=new_f)
-        new_b = bwd + pause
+        np.add(cur[::-1], p.switch_cost, out=swapped)
+        np.minimum(cur, swapped, out=into)
+        new_f, new_b = nxt[0], nxt[1]
+        least(f_shift + adv[n], axis=0, out=new_f)
+        np.minimum(new_f, least(cur[0], axis=1, keepdims=True) + p.jump_cost, out=new_f)
+        np.add(cur[1], pauses[n], out=new_b)
         if n_ret:
-            np.minimum(new_b, (b_shift + retreat).min(axis=0), out=new_b)
-        new_f += batch[:, n]
-        new_b += batch[:, n]
-        both = np.minimum(new_f, new_b)
-        j = both.argmin(axis=1)
-        out[:, n] = j
-        best = both[rows, j][:, None]
-        fwd, bwd = new_f - best, new_b - best  # only differences matter
+            np.minimum(new_b, least(b_shift + retreat, axis=0), out=new_b)
+        nxt += batch[:, n]
+        out[:, n] = least(nxt, axis=0).argmin(axis=1)
+        cur, nxt = nxt, cur
+        if n % 64 == 63:  # only differences matter: keep the magnitudes small
+            low = least(least(cur, axis=0), axis=1)
+            cur -= np.where(np.isfinite(low), low, 0.0)[None, :, None]
     return out[0] if cost.ndim == 2 else out
 
 

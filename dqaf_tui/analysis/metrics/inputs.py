@@ -140,7 +140,8 @@ class MetricInput:
 
         lower_all, upper_all = ep.robot.limits()
         cols = ep.robot.columns(ARMS)
-        names = [ep.robot.joint_names[c] for c in cols]
+        all_names = ep.robot.joint_names
+        names = [all_names[c] for c in cols]
         cmd = _clean(ep.command[:, cols], t, names, "command", notes)
         state = _clean(ep.state[:, cols], t, names, "state", notes)
         keep = np.isfinite(cmd).all(axis=0) if cmd.shape[0] else np.ones(len(cols), bool)
