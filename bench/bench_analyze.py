@@ -7,9 +7,10 @@
 3. The 12 real G1 episodes beside the project (``../shared/data/g1_inspire_pick_bottle``,
    skipped when absent) through the LeRobot reader: read, assess, episodes per second.
 4. ``dqaf-tui analyze DIR --json --no-vlm`` as a subprocess over 100 simulated 15 s
-   episodes without images and their task.toml (target: under 2 s wall time including
-   start-up), with the default worker processes and with ``--jobs 1``, the start-up
-   alone, and an in-process breakdown by stage.
+   episodes without images and their task.toml (target: under 2 s wall time in a single
+   process including start-up), with ``--jobs 1`` and with the default worker
+   processes (the same output), the start-up alone, and an in-process breakdown by
+   stage. Runs as an installed program does: with its compiled modules cached.
 
 Run: ``python bench/bench_analyze.py [--repeat 50] [--runs 3] [--keep DIR]``
 (``--keep``: write the 100 episodes there once and reuse them on later runs).
@@ -18,6 +19,8 @@ Run: ``python bench/bench_analyze.py [--repeat 50] [--runs 3] [--keep DIR]``
 from __future__ import annotations
 
 import argparse
+import gc
+import os
 import shutil
 import statistics
 import subprocess
@@ -147,14 +150,23 @@ def write_episodes(folder: Path) -> Path:
     return folder
 
 
-def wall(argv: list[str], runs_: int) -> tuple[float, subprocess.CompletedProcess[bytes]]:
-    best, last = float("inf"), None
+def _env() -> dict[str, str]:
+    """The environment of an installed program: compiled modules are cached
+    (``PYTHONDONTWRITEBYTECODE``, set on some build machines, would make every run
+    compile the package's modules again)."""
+    env = dict(os.environ)
+    env.pop("PYTHONDONTWRITEBYTECODE", None)
+    return env
+
+
+def wall(argv: list[str], runs_: int) -> tuple[float, float, subprocess.CompletedProcess[bytes]]:
+    """Best and median wall time of ``runs_`` runs of ``argv`` (after one warm-up run)."""
+    times, last = [], subprocess.run(argv, capture_output=True, check=False, env=_env())
     for _ in range(runs_):
         t0 = time.perf_counter()
-        last = subprocess.run(argv, capture_output=True, check=False)
-        best = min(best, time.perf_counter() - t0)
-    assert last is not None
-    return best, last
+        last = subprocess.run(argv, capture_output=True, check=False, env=_env())
+        times.append(time.perf_counter() - t0)
+    return min(times), statistics.median(times), last
 
 
 def in_process(folder: Path) -> None:
@@ -168,6 +180,7 @@ def in_process(folder: Path) -> None:
     handles = discover(folder)
     task, source = session.task_for(handles[0].path)
     backends = session.backends_for(task)
+    gc.freeze()  # as ``analyze`` does
     t = dict.fromkeys(("read", "telemetry", "semantic", "rest of assess", "json"), 0.0)
     for h in handles:
         t0 = time.perf_counter()
@@ -188,6 +201,22 @@ def in_process(folder: Path) -> None:
           + ", ".join(f"{k} {v:.2f}" for k, v in t.items()))
 
 
+def _untimed(stdout: bytes) -> list[dict[str, object]]:
+    """The reports without their stage timings (the only part that may differ)."""
+    import orjson
+
+    reports = [orjson.loads(line) for line in stdout.splitlines()]
+    for r in reports:
+        r.get("provenance", {}).pop("timings_ms", None)
+    return reports
+
+
+def _workers(n: int) -> int:
+    from dqaf_tui.commands.analyze import MAX_JOBS, PARALLEL_FROM
+
+    return min(available_cpus(), MAX_JOBS, n) if n >= PARALLEL_FROM else 1
+
+
 def bench_cli(runs_: int, keep: Path | None) -> None:
     tmp = None
     if keep is None:
@@ -199,22 +228,25 @@ def bench_cli(runs_: int, keep: Path | None) -> None:
         print(f"4. dqaf-tui analyze DIR --json --no-vlm over {N_EPISODES} simulated 15 s "
               "episodes")
         write_episodes(folder)
-        startup, _ = wall([str(CLI), "--version"], runs_)
-        imports, _ = wall([sys.executable, "-c", "import dqaf_tui.cli as c; c.build_parser(); "
-                           "import dqaf_tui.commands.analyze"], runs_)
+        startup, _, _ = wall([str(CLI), "--version"], runs_)
+        imports, _, _ = wall([sys.executable, "-c", "import dqaf_tui.cli as c; "
+                              "c.build_parser(); import dqaf_tui.commands.analyze"], runs_)
         argv = [str(CLI), "analyze", str(folder), "--json", "--no-vlm"]
-        sequential, _ = wall([*argv, "--jobs", "1"], runs_)
-        total, proc = wall(argv, runs_)
+        seq, seq_med, proc1 = wall([*argv, "--jobs", "1"], runs_)
+        total, total_med, proc = wall(argv, runs_)
         lines = proc.stdout.splitlines()
+        assert _untimed(proc1.stdout) == _untimed(proc.stdout), \
+            "one process and several workers must print the same reports"
         sizes = np.array([len(x) for x in lines])
         print(f"  start-up: `dqaf-tui --version` {startup:.2f} s, imports of analyze "
-              f"{imports:.2f} s; {available_cpus()} CPUs")
-        print(f"  --jobs 1:  wall time {sequential:.2f} s, "
-              f"{(sequential - startup) / max(1, len(lines)) * 1000:.1f} ms per episode "
-              "after start-up")
-        print(f"  default:   wall time {total:.2f} s for {len(lines)} JSON lines (exit "
-              f"{proc.returncode}, median line {int(np.median(sizes))} bytes), "
-              f"{len(lines) / total:.0f} episodes/s: {verdict(total, 2.0)}")
+              f"{imports:.2f} s; {available_cpus()} CPUs; best (median) of {runs_} runs")
+        print(f"  one process (--jobs 1): wall time {seq:.2f} s ({seq_med:.2f} s), "
+              f"{(seq - startup) / max(1, len(lines)) * 1000:.1f} ms per episode after "
+              f"start-up: {verdict(seq, 2.0)}")
+        print(f"  default ({_workers(len(lines))} workers): wall time {total:.2f} s "
+              f"({total_med:.2f} s) for {len(lines)} JSON lines (exit {proc.returncode}, "
+              f"median line {int(np.median(sizes))} bytes), {len(lines) / total:.0f} "
+              f"episodes/s: {verdict(total, 2.0)}")
         in_process(folder)
     finally:
         if tmp is not None:
@@ -224,7 +256,7 @@ def bench_cli(runs_: int, keep: Path | None) -> None:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--repeat", type=int, default=50, help="calls per in-process timing")
-    ap.add_argument("--runs", type=int, default=3, help="subprocess runs (best is kept)")
+    ap.add_argument("--runs", type=int, default=5, help="subprocess runs (best and median)")
     ap.add_argument("--keep", type=Path, help="folder for the 100 episodes, reused")
     args = ap.parse_args(argv)
     bench_one(args.repeat)

@@ -29,3 +29,8 @@ class TaskFileError(DqafError):
 
 class UsageError(DqafError):
     """The command line asks for something impossible (exit status 2)."""
+
+
+class IncompatibleEpisodeError(DqafError):
+    """A backend cannot process this episode (e.g. its arm joints are not those of
+    the task's reference demonstrations); the assessment goes on without it."""

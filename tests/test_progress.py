@@ -218,6 +218,23 @@ def test_several_references_are_combined(task: Task, combine: str) -> None:
     assert u.progress >= 95.0 and f"{combine} of 3 references" in u.rationale
 
 
+@pytest.mark.parametrize("cells", [None, 400_000])
+def test_episodes_traced_together_read_as_each_alone(task: Task, monkeypatch, cells) -> None:
+    """Shorter episodes are padded in the shared pass; small ``BATCH_CELLS`` splits it."""
+    import dqaf_tui.analysis.progress as progress
+
+    if cells is not None:
+        monkeypatch.setattr(progress, "BATCH_CELLS", cells)
+    kp = KinematicProgress([reference(), warped(0.8, seed=11), warped(1.3, seed=12)], task)
+    eps = [warped(1.6, seed=21), incomplete(), stalled(), backtracked(), warped(0.6, seed=22)]
+    times = [list(np.arange(0.5, ep.duration, 0.5)) for ep in eps]
+    together = kp.trace_many(eps, task, times)
+    assert len({len(ep.t) for ep in eps}) == len(eps)  # all of different lengths
+    for ep, ts, got in zip(eps, times, together, strict=True):
+        assert got == kp.trace(ep, task, ts)
+        assert got[::7] == [kp.update(ep, task, t) for t in ts[::7]]
+
+
 def test_a_pose_far_from_every_reference_is_an_anomaly(backend: KinematicProgress,
                                                        task: Task) -> None:
     ep = warped(1.0)

@@ -167,8 +167,10 @@ def align_causal(cost: np.ndarray, params: AlignParams | None = None,
 
     with ``F[-1] = (0, inf, ...)``, ``B[-1] = inf``, ``mu = mobility`` (default 1), and
     ``j*(n) = argmin_j min(F[n, j], B[n, j])``. ``cost`` (N, M) gives (N,); a stack
-    (R, N, M) of several references' costs (padded with ``inf``) gives (R, N) in one
-    pass (the same recursion per reference, vectorized across them).
+    (R, N, M) of several alignments' costs (references padded with ``inf`` to one
+    length, queries padded at the end with any finite cost) gives (R, N) in one pass:
+    the same recursion per row of the stack, vectorized across them. ``mobility`` is
+    (N,) for one query, or (R, N) for a stack of different queries.
     """
     p = params or AlignParams()
     batch = cost[None] if cost.ndim == 2 else cost
@@ -191,12 +193,13 @@ def align_causal(cost: np.ndarray, params: AlignParams | None = None,
         buf[1, :, pad + 1:], (n_ret, r, m), (s_col, s_ref, s_col), writeable=False)
     retreat = (p.retreat_cost * np.arange(1, n_ret + 1))[:, None, None]
     least = np.minimum.reduce  # the ufunc itself: no wrapper per call in the loop
-    mob = np.ones(n_q) if mobility is None else np.clip(mobility, 0.0, 1.0)
-    adv = np.empty((n_q, n_adv, 1, 1))  # a(d) of every step
-    adv[:, 0, 0, 0] = p.pause_cost * mob
-    adv[:, 1:, 0, 0] = (p.still_cost * (1.0 - mob))[:, None] \
-        + p.skip_cost * np.arange(n_adv - 1)[None, :]
-    pauses = adv[:, 0, 0, 0].tolist()
+    mob = np.ones((r, n_q)) if mobility is None else np.broadcast_to(
+        np.clip(mobility, 0.0, 1.0), (r, n_q))
+    adv = np.empty((n_q, n_adv, r, 1))  # a(d) of every step and row of the stack
+    adv[:, 0, :, 0] = p.pause_cost * mob.T
+    adv[:, 1:, :, 0] = (p.still_cost * (1.0 - mob.T))[:, None, :] \
+        + p.skip_cost * np.arange(n_adv - 1)[None, :, None]
+    pauses = adv[:, 0]
     cur, nxt = np.full((2, r, m), np.inf), np.empty((2, r, m))
     cur[0, :, 0] = 0.0
     swapped = np.empty((2, r, m))

@@ -1,4 +1,5 @@
-"""The one assessment entry point: ``assess(episode, task, backends) -> Assessment``.
+"""The one assessment entry point: ``assess(episode, task, backends) -> Assessment``
+(and ``assess_many``, the same for several episodes of one task, faster).
 
 Order of work (``method.md``):
 
@@ -15,7 +16,7 @@ Order of work (``method.md``):
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import TypeVar
 
@@ -30,6 +31,7 @@ from dqaf_tui.analysis.segments import runs, statuses
 from dqaf_tui.analysis.telemetry import TelemetryMeasurement, measure, with_usable_rate
 from dqaf_tui.analysis.thresholds import ResolvedThresholds, resolve
 from dqaf_tui.episode import Episode
+from dqaf_tui.errors import IncompatibleEpisodeError
 from dqaf_tui.report import (
     Assessment,
     EpisodeInfo,
@@ -100,8 +102,11 @@ def _num(x: float | None) -> float | None:
 
 
 def assess(episode: Episode, task: Task, backends: Backends | None = None,
-           context: Context | None = None) -> Assessment:
-    """Assess one episode (see the module docstring for the stages)."""
+           context: Context | None = None, *,
+           traced: tuple[list[SemanticUpdate], float] | None = None) -> Assessment:
+    """Assess one episode (see the module docstring for the stages). ``traced``: the
+    semantic backend's trace of this episode and its cost in ms, computed beforehand
+    (``assess_many``)."""
     backends = backends or Backends()
     context = context or Context()
     timings: dict[str, float] = {}
@@ -119,11 +124,20 @@ def assess(episode: Episode, task: Task, backends: Backends | None = None,
     notes = list(backends.notes)
     if backends.semantic is not None and episode.n_frames > 1:
         times = update_times(episode.duration, settings.update_seconds)
-        trace = _timed(timings, "semantic",
-                       lambda: backends.semantic.trace(episode, task, times))  # type: ignore[union-attr]
+        if traced is not None:
+            trace, timings["semantic"] = traced[0], round(traced[1], 3)
+        else:
+            try:
+                trace = _timed(timings, "semantic",
+                               lambda: backends.semantic.trace(episode, task, times))  # type: ignore[union-attr]
+            except IncompatibleEpisodeError as e:
+                notes.append(f"no semantic trace ({e}): the verdict uses telemetry alone")
         if backends.kinematic is not None and backends.kinematic is not backends.semantic:
-            kin_trace = _timed(timings, "kinematic",
-                               lambda: backends.kinematic.trace(episode, task, times))  # type: ignore[union-attr]
+            try:
+                kin_trace = _timed(timings, "kinematic",
+                                   lambda: backends.kinematic.trace(episode, task, times))  # type: ignore[union-attr]
+            except IncompatibleEpisodeError as e:
+                notes.append(f"no kinematic cross-check ({e})")
     if trace and kin_trace:
         from dqaf_tui.llm.fusion import fuse
 
@@ -191,6 +205,29 @@ def assess(episode: Episode, task: Task, backends: Backends | None = None,
         if log is not None:
             prov.notes += [n for n in log.notes(episode.id) if n not in prov.notes]
     return report
+
+
+def assess_many(episodes: Sequence[Episode], task: Task, backends: Backends | None = None,
+                context: Context | None = None) -> list[Assessment]:
+    """:func:`assess` of each episode: the same reports. When the semantic backend can
+    trace several episodes in one pass (``trace_many``, the kinematic backend) their
+    traces are computed together first, and each report's semantic time is its share
+    of that pass. If the shared pass fails, each episode is assessed on its own."""
+    backends = backends or Backends()
+    many = getattr(backends.semantic, "trace_many", None)
+    if many is None or backends.kinematic is not None or len(episodes) < 2:
+        return [assess(ep, task, backends, context) for ep in episodes]
+    eps = [with_usable_rate(ep) for ep in episodes]
+    todo = [ep for ep in eps if ep.n_frames > 1]
+    step = task.analysis.update_seconds
+    t0 = time.perf_counter()
+    try:
+        traces = many(todo, task, [update_times(ep.duration, step) for ep in todo])
+    except IncompatibleEpisodeError:  # one of them: each on its own says which
+        return [assess(ep, task, backends, context) for ep in episodes]
+    share = (time.perf_counter() - t0) * 1000.0 / max(len(todo), 1)
+    ready = {id(ep): (tr, share) for ep, tr in zip(todo, traces, strict=True)}
+    return [assess(ep, task, backends, context, traced=ready.get(id(ep))) for ep in eps]
 
 
 def _name_for(backend: object, key: object, default: str) -> str:

@@ -54,11 +54,14 @@ import numpy as np
 from dqaf_tui.analysis import alignment as al
 from dqaf_tui.analysis.backends import progress_of
 from dqaf_tui.episode import Episode
+from dqaf_tui.errors import IncompatibleEpisodeError
 from dqaf_tui.report import SemanticUpdate
 from dqaf_tui.robots import HANDS
 from dqaf_tui.task import Task
 
 SINGLE_STEP_PLAN = "Complete the task"
+#: Largest alignment stack (cells: queries x rows x reference rows) of one batch: 32 MB.
+BATCH_CELLS = 4_000_000
 
 
 def _features(ep: Episode, t_end: float | None, dt: float) -> tuple[np.ndarray, np.ndarray]:
@@ -206,32 +209,56 @@ class KinematicProgress:
     def _align(self, q: np.ndarray, refs: Sequence[np.ndarray]
                ) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
         """Per reference: matched rows ``j``, their cost ``m`` and its causal mean over
-        ``window`` rows (all references aligned in one vectorized pass)."""
-        costs = [al.local_costs(q, r) for r in refs]
-        width = max(c.shape[1] for c in costs)
-        stack = np.full((len(costs), len(q), width), np.inf)
-        for k, c in enumerate(costs):
-            stack[k, :, :c.shape[1]] = c
-        js = al.align_causal(stack, self.params, self.mobility(q))
-        out = []
-        n = np.arange(1, len(q) + 1)
-        lo = np.maximum(n - self.window, 0)
-        for c, j in zip(costs, js, strict=True):
-            m = c[np.arange(len(j)), j]
-            cs = np.cumsum(np.r_[0.0, m])
-            out.append((j, m, (cs[n] - cs[lo]) / (n - lo)))
+        ``window`` rows."""
+        return self._align_batch([q], refs)[0]
+
+    def _align_batch(self, qs: Sequence[np.ndarray], refs: Sequence[np.ndarray]
+                     ) -> list[list[tuple[np.ndarray, np.ndarray, np.ndarray]]]:
+        """:meth:`_align` of every query, all against all references in one vectorized
+        pass: the stack holds one row per (query, reference), queries padded at the end
+        (the alignment is causal: the padding never changes a query's own rows)."""
+        n_max, width = max(len(q) for q in qs), max(len(r) for r in refs)
+        stack = np.full((len(qs) * len(refs), n_max, width), np.inf)
+        mobility = np.ones((len(qs) * len(refs), n_max))
+        costs = []
+        for a, q in enumerate(qs):
+            mob = self.mobility(q)
+            for b, r in enumerate(refs):
+                k = a * len(refs) + b
+                c = al.local_costs(q, r)
+                stack[k, :len(q), :len(r)] = c
+                stack[k, len(q):, :len(r)] = 0.0
+                mobility[k, :len(q)] = mob
+                costs.append(c)
+        js = al.align_causal(stack, self.params, mobility)
+        out: list[list[tuple[np.ndarray, np.ndarray, np.ndarray]]] = []
+        for a, q in enumerate(qs):
+            n = np.arange(1, len(q) + 1)
+            lo = np.maximum(n - self.window, 0)
+            per_ref = []
+            for b in range(len(refs)):
+                k = a * len(refs) + b
+                j = js[k, :len(q)]
+                m = costs[k][np.arange(len(q)), j]
+                cs = np.cumsum(np.r_[0.0, m])
+                per_ref.append((j, m, (cs[n] - cs[lo]) / (n - lo)))
+            out.append(per_ref)
         return out
 
-    def _match(self, q: np.ndarray) -> _Match:
-        aligned = self._align(q, self._refs)
-        tau = np.asarray([mp[j] for mp, (j, _, _) in zip(self._maps, aligned, strict=True)])
-        wc = np.asarray([w for _, _, w in aligned])
-        if self.combine == "best":
-            runs = np.asarray([np.cumsum(m) / np.arange(1, len(m) + 1) for _, m, _ in aligned])
-            chosen = tau[np.argmin(runs, axis=0), np.arange(q.shape[0])]
-        else:
-            chosen = np.median(tau, axis=0)
-        return _Match(chosen, wc.min(axis=0), np.ptp(tau, axis=0))
+    def _matches(self, qs: Sequence[np.ndarray]) -> list[_Match]:
+        """The match of every query (rows of features, z-scored) to the references."""
+        out = []
+        for aligned in self._align_batch(qs, self._refs):
+            tau = np.asarray([mp[j] for mp, (j, _, _) in zip(self._maps, aligned, strict=True)])
+            wc = np.asarray([w for _, _, w in aligned])
+            if self.combine == "best":
+                runs = np.asarray([np.cumsum(m) / np.arange(1, len(m) + 1)
+                                   for _, m, _ in aligned])
+                chosen = tau[np.argmin(runs, axis=0), np.arange(tau.shape[1])]
+            else:
+                chosen = np.median(tau, axis=0)
+            out.append(_Match(chosen, wc.min(axis=0), np.ptp(tau, axis=0)))
+        return out
 
     def _phases(self, task: Task) -> _Phases:
         return _Phases.of(task, self.motion_end, self.durations[0])
@@ -266,11 +293,30 @@ class KinematicProgress:
         return f"{'right' if right >= left else 'left'} arm pose"
 
     def _prepare(self, episode: Episode, t_end: float | None) -> tuple[_Match, np.ndarray]:
-        feats, arms = _features(episode, t_end, self.dt)
-        if arms.shape[1] != self.n_arm:
-            raise ValueError(f"episode {episode.id} has {arms.shape[1]} arm joints, the "
-                             f"references have {self.n_arm}")
-        return self._match(self._z(feats)), arms
+        return self._prepare_many([episode], t_end)[0]
+
+    def _prepare_many(self, episodes: Sequence[Episode], t_end: float | None = None
+                      ) -> list[tuple[_Match, np.ndarray]]:
+        """(match, raw arm grid) of each episode, aligned in batches of at most
+        ``BATCH_CELLS`` cost cells (bounded memory for long episodes)."""
+        grids = [_features(ep, t_end, self.dt) for ep in episodes]
+        for ep, (_, arms) in zip(episodes, grids, strict=True):
+            if arms.shape[1] != self.n_arm:
+                raise IncompatibleEpisodeError(f"episode {ep.id} has {arms.shape[1]} arm "
+                                               f"joints, the references have {self.n_arm}")
+        qs = [self._z(feats) for feats, _ in grids]
+        cells = max(len(r) for r in self._refs) * len(self._refs)
+        matches: list[_Match] = []
+        start = 0
+        while start < len(qs):
+            stop, rows = start + 1, len(qs[start])
+            while stop < len(qs) and (stop - start + 1) * max(rows, len(qs[stop])) * cells \
+                    <= BATCH_CELLS:
+                rows = max(rows, len(qs[stop]))
+                stop += 1
+            matches += self._matches(qs[start:stop])
+            start = stop
+        return [(m, arms) for m, (_, arms) in zip(matches, grids, strict=True)]
 
     def update(self, episode: Episode, task: Task, t: float) -> SemanticUpdate:
         """The update at ``t`` (s from the first frame) from the samples up to ``t`` only."""
@@ -288,19 +334,32 @@ class KinematicProgress:
         """Updates at ``times`` from one alignment of the whole episode; identical to
         :meth:`update` at each time, because the alignment is causal: the row read at
         ``t`` is the last grid row complete at the last sample ``<= t``."""
-        if episode.n_frames == 0:
-            return [self.update(episode, task, t) for t in times]
-        match, arms = self._prepare(episode, None)
-        rel = episode.t - episode.t[0]
+        return self.trace_many([episode], task, [times])[0]
+
+    def trace_many(self, episodes: Sequence[Episode], task: Task,
+                   times: Sequence[Sequence[float]]) -> list[list[SemanticUpdate]]:
+        """:meth:`trace` of each episode (the same updates), the episodes aligned
+        together: one pass of the recursion serves many episodes, which is most of
+        the cost of assessing a folder of them."""
+        ready = [ep for ep in episodes if ep.n_frames > 0]
+        prepared = dict(zip(map(id, ready), self._prepare_many(ready), strict=True))
         ph = self._phases(task)
         out = []
-        for t in times:
-            n = int(np.searchsorted(rel, t + 1e-9, side="right"))
-            if n == 0:
-                out.append(self.update(episode, task, t))
+        for ep, ts in zip(episodes, times, strict=True):
+            if id(ep) not in prepared:
+                out.append([self.update(ep, task, t) for t in ts])
                 continue
-            k = min(al.grid_rows(float(rel[n - 1]), self.dt), len(match.tau)) - 1
-            out.append(self._row(ph, match, arms, k, t))
+            match, arms = prepared[id(ep)]
+            rel = ep.t - ep.t[0]
+            updates = []
+            for t in ts:
+                n = int(np.searchsorted(rel, t + 1e-9, side="right"))
+                if n == 0:
+                    updates.append(self.update(ep, task, t))
+                    continue
+                k = min(al.grid_rows(float(rel[n - 1]), self.dt), len(match.tau)) - 1
+                updates.append(self._row(ph, match, arms, k, t))
+            out.append(updates)
         return out
 
 

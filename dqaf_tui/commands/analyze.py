@@ -11,6 +11,9 @@
   when a model server is used. Reading an xr_teleoperate episode is mostly JSON
   parsing, so a folder of many episodes is CPU-bound. The output is the same in any
   case, in input order.
+- Episodes are taken in chunks of up to ``CHUNK``: read, then the episodes of one task
+  assessed together (``assess_many``: the kinematic progress of all of them in one
+  alignment pass), which gives the same reports as one at a time, faster.
 - Exit status: 0 when every episode was assessed, 1 when one or more could not be.
 """
 
@@ -61,6 +64,10 @@ def _jobs(text: str) -> int:
     return n
 
 
+def _failure(handle: Any, error: DqafError) -> ReadFailure:
+    return ReadFailure(episode={"id": handle.id, "path": str(handle.path)}, error=str(error))
+
+
 def _assess_one(session: Session, handle: Any) -> Assessment | ReadFailure:
     from dqaf_tui.analysis.pipeline import assess
 
@@ -69,7 +76,38 @@ def _assess_one(session: Session, handle: Any) -> Assessment | ReadFailure:
         episode = handle.load()
         return assess(episode, task, session.backends_for(task), session.context(source))
     except DqafError as e:
-        return ReadFailure(episode={"id": handle.id, "path": str(handle.path)}, error=str(e))
+        return _failure(handle, e)
+
+
+def _assess_chunk(session: Session, handles: Sequence[Any]) -> list[Assessment | ReadFailure]:
+    """The result of each handle, in order: what ``_assess_one`` gives, with the
+    episodes of one task assessed together (``assess_many``: one alignment pass)."""
+    from dqaf_tui.analysis.pipeline import assess_many
+
+    out: list[Assessment | ReadFailure | None] = [None] * len(handles)
+    groups: dict[int, tuple[Any, str, list[tuple[int, Any]]]] = {}
+    for i, h in enumerate(handles):
+        try:
+            task, source = session.task_for(h.path)
+            groups.setdefault(id(task), (task, source, []))[2].append((i, h.load()))
+        except DqafError as e:
+            out[i] = _failure(h, e)
+    for task, source, items in groups.values():
+        try:
+            reports = assess_many([ep for _, ep in items], task, session.backends_for(task),
+                                  session.context(source))
+        except DqafError:  # one of them cannot be assessed: each on its own says which
+            reports = [_assess_one(session, handles[i]) for i, _ in items]
+        for (i, _), rep in zip(items, reports, strict=True):
+            out[i] = rep
+    return [r for r in out if r is not None]
+
+
+def _chunks(n: int, workers: int) -> list[tuple[int, int]]:
+    """``[start, stop)`` bounds of consecutive chunks: at most ``CHUNK`` episodes, and at
+    least 4 chunks per worker so that the workers finish together."""
+    size = max(1, min(CHUNK, -(-n // (4 * workers))))
+    return [(a, min(a + size, n)) for a in range(0, n, size)]
 
 
 def available_cpus() -> int:
@@ -97,6 +135,8 @@ def _worker_count(requested: int, session: Session, n: int) -> int:
 _SHARED: tuple[Session, Sequence[Any]] | None = None
 PARALLEL_FROM = 8
 MAX_JOBS = 8
+#: Most episodes assessed together (read, then aligned in one pass).
+CHUNK = 16
 
 
 def _worker_init() -> None:
@@ -108,10 +148,10 @@ def _worker_init() -> None:
     sys.stdout = sys.stderr = open(os.devnull, "w")  # noqa: SIM115 (until os._exit)
 
 
-def _work(index: int) -> Assessment | ReadFailure:
+def _work(bounds: tuple[int, int]) -> list[Assessment | ReadFailure]:
     assert _SHARED is not None
     session, handles = _SHARED
-    return _assess_one(session, handles[index])
+    return _assess_chunk(session, handles[bounds[0]:bounds[1]])
 
 
 def _parallel(session: Session, handles: Sequence[Any], jobs: int
@@ -131,15 +171,16 @@ def _parallel(session: Session, handles: Sequence[Any], jobs: int
     sys.stderr.flush()
     pool = ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("fork"),
                                initializer=_worker_init)
-    results = pool.map(_work, range(len(handles)))  # submits all: the forks happen here
+    results = pool.map(_work, _chunks(len(handles), jobs))  # submits all: the forks happen
 
     def collect() -> Iterator[Assessment | ReadFailure]:
         global _SHARED
         done = 0
         try:
-            for res in results:
-                done += 1
-                yield res
+            for chunk in results:
+                for res in chunk:
+                    done += 1
+                    yield res
         except BrokenProcessPool:
             print("warning: a worker process died: assessing the rest in this process",
                   file=sys.stderr)
@@ -164,7 +205,8 @@ def assess_all(args: argparse.Namespace) -> Iterator[Assessment | ReadFailure]:
     gc.freeze()
     if jobs > 1:
         return _parallel(session, handles, jobs)
-    return (_assess_one(session, h) for h in handles)
+    return (res for a, b in _chunks(len(handles), 1)
+            for res in _assess_chunk(session, handles[a:b]))
 
 
 def run(args: argparse.Namespace) -> int:
