@@ -170,9 +170,12 @@ def wall(argv: list[str], runs_: int) -> tuple[float, float, subprocess.Complete
 
 
 def in_process(folder: Path) -> None:
-    """Where the time goes, stage by stage, in one process."""
+    """Where the time goes, stage by stage, in one process, the way ``analyze`` works:
+    chunks of episodes read, then assessed together (``assess_many``)."""
     import orjson
 
+    from dqaf_tui.analysis.pipeline import assess_many
+    from dqaf_tui.commands.analyze import CHUNK
     from dqaf_tui.session import Session
     from dqaf_tui.sources.detect import discover
 
@@ -182,22 +185,25 @@ def in_process(folder: Path) -> None:
     backends = session.backends_for(task)
     gc.freeze()  # as ``analyze`` does
     t = dict.fromkeys(("read", "telemetry", "semantic", "rest of assess", "json"), 0.0)
-    for h in handles:
+    for start in range(0, len(handles), CHUNK):
         t0 = time.perf_counter()
-        ep = h.load()
+        eps = [h.load() for h in handles[start:start + CHUNK]]
         t1 = time.perf_counter()
-        a = assess(ep, task, backends, session.context(source))
+        reports = assess_many(eps, task, backends, session.context(source))
         t2 = time.perf_counter()
-        orjson.dumps(a.model_dump(mode="json"))
+        for a in reports:
+            orjson.dumps(a.model_dump(mode="json"))
         t3 = time.perf_counter()
-        ms = a.provenance.timings_ms
+        staged = sum(a.provenance.timings_ms.get(k, 0.0) for a in reports
+                     for k in ("telemetry", "semantic")) / 1000
         t["read"] += t1 - t0
-        t["telemetry"] += ms.get("telemetry", 0.0) / 1000
-        t["semantic"] += ms.get("semantic", 0.0) / 1000
-        t["rest of assess"] += (t2 - t1) - (ms.get("telemetry", 0.0)
-                                           + ms.get("semantic", 0.0)) / 1000
+        t["telemetry"] += sum(a.provenance.timings_ms.get("telemetry", 0.0)
+                              for a in reports) / 1000
+        t["semantic"] += sum(a.provenance.timings_ms.get("semantic", 0.0)
+                             for a in reports) / 1000
+        t["rest of assess"] += (t2 - t1) - staged
         t["json"] += t3 - t2
-    print("  in-process breakdown over the episodes (s): "
+    print(f"  in-process breakdown over the {len(handles)} episodes (s): "
           + ", ".join(f"{k} {v:.2f}" for k, v in t.items()))
 
 
