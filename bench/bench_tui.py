@@ -2,20 +2,31 @@
 
 Opens the episode screen over a real store holding ``--episodes`` assessed episodes and
 presses ``n`` (next episode) ``--presses`` times, timing each press from the key event
-to the first screen refresh after the next episode's detail is on screen. Meanwhile
+to the end of the first frame drawn with the next episode's detail on screen. Meanwhile
 ``--busy`` background threads burn CPU: ``--kind python`` (the worst case for the UI
 thread: pure-Python work competes with it for the interpreter lock) or ``--kind numpy``
-(array work that releases the lock). Prints the median, 90th percentile and worst
-latency after one warm-up press; the target is under 100 ms.
+(array work that releases the lock; its BLAS runs on one thread, so each busy thread
+takes one core). Prints the median, 90th percentile and worst latency after one
+warm-up press; the target is under 100 ms.
+
+Presses are ``--gap`` seconds apart (default 0.1 s, a fast operator): each starts from
+a settled screen, as an operator's does. Back to back (``--gap 0``) a press lands just
+after the previous frame, so it also waits for the previous press's trailing work and
+for Textual's next frame slot (at most 60 frames a second, and after a frame longer
+than 1/60 s the update timer skips to the slot after next): up to 33 ms that are not
+the cost of the press. ``--decided`` accepts every other episode first, so that each
+step also changes which keys the footer shows enabled, as in a working session.
 
     /work/venv/bin/python bench/bench_tui.py [--episodes 30] [--presses 40] [--busy 1]
                                              [--kind python|numpy] [--width 120 --height 40]
+                                             [--gap 0.1] [--decided]
 """
 
 from __future__ import annotations
 
 import argparse
 import asyncio
+import os
 import statistics
 import sys
 import tempfile
@@ -23,6 +34,12 @@ import threading
 import time
 from pathlib import Path
 from typing import Any
+
+# One busy thread is one busy core: OpenBLAS would run each matrix product of a numpy
+# burner on every core (set before numpy loads; an explicit setting wins).
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+os.environ.setdefault("MKL_NUM_THREADS", "1")
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
 
@@ -36,8 +53,9 @@ from dqaf_tui.store import Store
 TARGET_MS = 100.0
 
 
-def fill_store(state: Path, root: Path, n: int) -> list[str]:
-    """``n`` assessed episodes; returns their keys, newest first (the queue order)."""
+def fill_store(state: Path, root: Path, n: int, decided: bool = False) -> list[str]:
+    """``n`` assessed episodes, every other one accepted if ``decided``; returns their
+    keys, newest first (the queue order)."""
     keys = [f"episode_{i:04d}" for i in range(1, n + 1)]
     with Store.open(state) as store:
         for i, key in enumerate(keys):
@@ -45,6 +63,8 @@ def fill_store(state: Path, root: Path, n: int) -> list[str]:
                                  task="pick_can", state="complete")
             a = make_assessment(key, score=2.0 + (i * 0.7) % 8, duration=10.0 + i % 40)
             store.add_assessment(key, a.model_dump(mode="json"), f"fp-{key}")
+            if decided and i % 2:
+                store.record_decision(key, "accept", "bench", task="pick_can")
     return keys[::-1]
 
 
@@ -73,16 +93,47 @@ async def wait_until(condition: Any, timeout: float = 5.0) -> None:
         await asyncio.sleep(0.0005)
 
 
-async def after_refresh(screen: EpisodeScreen) -> None:
-    done = asyncio.get_running_loop().create_future()
-    screen.call_after_refresh(lambda: done.done() or done.set_result(None))
-    await done
+class FirstFrame:
+    """Resolves when the screen draws its first frame showing episode ``key``.
+
+    Textual has no public hook for "a frame was drawn", so this wraps the screen's
+    ``_compositor_refresh`` (the step that writes a frame to the terminal) and checks,
+    as each frame starts, whether the screen's detail is already ``key``'s. Waiting
+    instead for the detail to change and then for ``call_after_refresh`` loses the race
+    whenever the frame follows the change before the waiting code runs again: it then
+    times the frame after (tens of milliseconds later, if there is one at all).
+    """
+
+    def __init__(self, screen: EpisodeScreen) -> None:
+        self._key: str | None = None
+        self._drawn: asyncio.Future[float] | None = None
+        draw = screen._compositor_refresh
+
+        def timed_draw() -> None:
+            detail = screen.detail
+            showing = detail is not None and detail.row.key == self._key
+            draw()
+            if showing and self._drawn is not None and not self._drawn.done():
+                self._drawn.set_result(time.perf_counter())
+
+        screen._compositor_refresh = timed_draw  # type: ignore[method-assign]
+
+    def expect(self, key: str) -> asyncio.Future[float]:
+        """A future for the time of the first frame, from now, that shows ``key``."""
+        self._key = key
+        self._drawn = asyncio.get_running_loop().create_future()
+        return self._drawn
 
 
 async def measure(args: argparse.Namespace) -> list[float]:
-    tmp = Path(tempfile.mkdtemp(prefix="bench_tui_"))
+    """Latency of each press (ms), over a store in a temporary folder removed after."""
+    with tempfile.TemporaryDirectory(prefix="bench_tui_") as tmp:
+        return await measure_in(args, Path(tmp))
+
+
+async def measure_in(args: argparse.Namespace, tmp: Path) -> list[float]:
     root, state = tmp / "recordings", tmp / "state"
-    order = fill_store(state, root, args.episodes)
+    order = fill_store(state, root, args.episodes, args.decided)
     app = DqafApp(root, StubSession("bench"), "bench", state, auto_open=False,
                   engine_factory=FakeEngine, keys=LoadedKeymap())
     latencies: list[float] = []
@@ -101,18 +152,19 @@ async def measure(args: argparse.Namespace) -> list[float]:
         try:
             screen = app.screen
             assert isinstance(screen, EpisodeScreen)
+            frames = FirstFrame(screen)
             for i in range(1, args.presses + 1):
                 expected = order[i % len(order)]
                 if i % len(order) == 0:  # wrap around: back to the top of the queue
                     screen.show_key(expected)
                     await wait_until(lambda e=expected: screen.detail.row.key == e)
                     continue
+                await asyncio.sleep(args.gap)
+                drawn = frames.expect(expected)
                 t0 = time.perf_counter()
                 app.simulate_key("n")
-                await wait_until(lambda e=expected: screen.detail is not None
-                                 and screen.detail.row.key == e)
-                await after_refresh(screen)
-                latencies.append((time.perf_counter() - t0) * 1000.0)
+                t1 = await asyncio.wait_for(drawn, timeout=5.0)
+                latencies.append((t1 - t0) * 1000.0)
         finally:
             stop.set()
             for t in burners:
@@ -130,12 +182,18 @@ def main() -> int:
                         help="what the busy threads run (python holds the interpreter lock)")
     parser.add_argument("--width", type=int, default=120)
     parser.add_argument("--height", type=int, default=40)
+    parser.add_argument("--gap", type=float, default=0.1,
+                        help="seconds between presses (0: back to back)")
+    parser.add_argument("--decided", action="store_true",
+                        help="every other episode already accepted: each step changes "
+                             "which keys are enabled (undo), as in a working session")
     args = parser.parse_args()
     ms = sorted(asyncio.run(measure(args))[1:])  # the first press warms caches up
     p90 = ms[min(len(ms) - 1, int(0.9 * len(ms)))]
     verdict = "ok" if p90 < TARGET_MS else "SLOW"
     print(f"key 'n' -> next episode on screen, {len(ms)} presses, {args.busy} busy "
-          f"{args.kind} thread(s), {args.width}x{args.height}: "
+          f"{args.kind} thread(s), {args.width}x{args.height}, {args.gap:g} s apart"
+          f"{', every other one decided' if args.decided else ''}: "
           f"median {statistics.median(ms):.1f} ms, "
           f"p90 {p90:.1f} ms, max {ms[-1]:.1f} ms (target < {TARGET_MS:.0f} ms: {verdict})")
     return 0

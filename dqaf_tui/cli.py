@@ -8,6 +8,7 @@ one-line message on stderr and an exit status, never a traceback: 2 for usage er
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from collections.abc import Sequence
 
@@ -43,7 +44,17 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _single_threaded_blas() -> None:
+    """The analysis works on small arrays: a pool of BLAS threads spinning on every
+    core gains nothing there and takes the CPU from the operator's screen (and from
+    the worker processes of ``analyze``). Effective when called before numpy is first
+    imported (``main`` does); a value the user set is kept."""
+    for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ.setdefault(var, "1")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
+    _single_threaded_blas()
     parser = build_parser()
     args = parser.parse_args(argv)
     if not getattr(args, "run", None):

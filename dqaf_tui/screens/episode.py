@@ -5,8 +5,9 @@ change), the semantic progress trace with its subtask bands, the telemetry per s
 against thresholds, and the evidence table whose selected row shows its detail and
 camera frame. On a wide terminal the evidence sits in a right-hand column.
 
-Thin: the detail is loaded by the station off the UI thread; decisions are forwarded
-to it. Accept and redo are enabled only while an assessment is on screen.
+Thin: the detail comes from the station, drawn at once from its queue model and then
+as the store has it (read off the UI thread); decisions are forwarded to it. Accept and
+redo are enabled only while an assessment is on screen.
 """
 
 from __future__ import annotations
@@ -17,15 +18,15 @@ from textual import on, work
 from textual.app import ComposeResult
 from textual.containers import Vertical, VerticalScroll
 from textual.screen import Screen
-from textual.widgets import Footer
 
 from dqaf_tui import keymap as k
-from dqaf_tui.report import Assessment
+from dqaf_tui.report import Assessment, Evidence
 from dqaf_tui.screens.messages import RowsChanged
 from dqaf_tui.screens.station import EpisodeDetail, Station
 from dqaf_tui.widgets.evidence_detail import EvidenceDetail
 from dqaf_tui.widgets.evidence_table import EvidenceTable
 from dqaf_tui.widgets.feedback_panel import FeedbackPanel
+from dqaf_tui.widgets.key_footer import KeyFooter
 from dqaf_tui.widgets.metric_rows import MetricRows
 from dqaf_tui.widgets.progress_trace import ProgressTrace
 from dqaf_tui.widgets.score_header import ScoreHeader
@@ -76,28 +77,45 @@ class EpisodeScreen(Screen[None]):
                 yield EvidenceTable(id="evidence", classes="section")
                 yield EvidenceDetail(id="evidence-detail")
         yield StatusBar()
-        yield Footer()
+        yield KeyFooter()
 
     def on_mount(self) -> None:
         self.query_one("#feedback").border_title = "Feedback"
         self.query_one("#metrics").border_title = "Telemetry per segment (value / threshold)"
         self.query_one("#evidence").border_title = "Evidence"
         self.query_one(ScoreHeader).show(self.key, None, "loading")
-        self.load(self.key)
+        self.show_key(self.key)
 
     # ---- loading and drawing ----------------------------------------------------
 
+    def show_key(self, key: str) -> None:
+        """Switch to episode ``key``: drawn at once from the app's queue model when it
+        has the row, then from the store as read in the background (after that first
+        frame is on screen, so the read does not compete with drawing it)."""
+        self.key = key
+        detail = self.station.detail_now(key)
+        if detail is None:
+            self.load(key)
+        else:
+            self.show(detail)
+            self.call_after_refresh(self.load, key)
+
     @work(exclusive=True, group="detail", exit_on_error=False)
     async def load(self, key: str) -> None:
+        """Show ``key`` as the store has it, unless the operator moved on meanwhile."""
         detail = await self.station.load_detail(key)
-        if detail is not None:
+        if detail is not None and key == self.key:
             self.show(detail)
 
     def show(self, detail: EpisodeDetail) -> None:
-        """Draw ``detail``; a new assessment redraws everything, the same one only
-        the header (a decision changed)."""
-        same = (self.detail is not None and self.detail.row.key == detail.row.key
-                and self.detail.row.assessment_id == detail.row.assessment_id)
+        """Draw ``detail``: a new assessment redraws everything, the same one with a
+        changed row only the header (a decision changed), an unchanged one nothing."""
+        old = self.detail
+        if (old is not None and old.row == detail.row and old.problem == detail.problem
+                and old.assessment is detail.assessment):
+            return
+        same = (old is not None and old.row.key == detail.row.key
+                and old.row.assessment_id == detail.row.assessment_id)
         self.detail = detail
         self.key = detail.row.key
         row, a = detail.row, detail.assessment
@@ -117,7 +135,9 @@ class EpisodeScreen(Screen[None]):
             trace.show([(u.t, u.progress) for u in a.semantic_trace], a.episode.duration_s,
                        a.plan, [u.t for u in a.semantic_trace if u.anomaly])
         self.query_one(MetricRows).show(a)
-        self.query_one(EvidenceTable).show(a)
+        table = self.query_one(EvidenceTable)
+        table.show(a)
+        self._show_evidence(table.selected)
         self.query_one("#episode-body", VerticalScroll).scroll_home(animate=False)
         if a is not None and row.assessment_id is not None:
             assessment_id = row.assessment_id
@@ -125,11 +145,14 @@ class EpisodeScreen(Screen[None]):
 
     def on_rows_changed(self, message: RowsChanged) -> None:
         if self.key in message.keys:
-            self.load(self.key)
+            self.show_key(self.key)
 
     @on(EvidenceTable.Selected)
     def _evidence(self, event: EvidenceTable.Selected) -> None:
-        e = event.evidence
+        self._show_evidence(event.evidence)
+
+    def _show_evidence(self, e: Evidence | None) -> None:
+        """The detail of the selected evidence, and its time window on the trace."""
         self.query_one(EvidenceDetail).show(self.assessment, e)
         self.query_one(ProgressTrace).set_highlight(None if e is None else (e.t_start,
                                                                             e.t_end))
@@ -165,11 +188,6 @@ class EpisodeScreen(Screen[None]):
                         timeout=2)
             return
         self.show_key(key)
-
-    def show_key(self, key: str) -> None:
-        """Switch to episode ``key`` (its detail loads in the background)."""
-        self.key = key
-        self.load(key)
 
     def action_back(self) -> None:
         self.dismiss()

@@ -20,12 +20,13 @@ from textual.app import ComposeResult
 from textual.binding import Binding
 from textual.containers import VerticalScroll
 from textual.screen import Screen
-from textual.widgets import Footer, Static
+from textual.widgets import Static
 
 from dqaf_tui import keymap as k
 from dqaf_tui.analytics.curves import WINDOW
 from dqaf_tui.screens.messages import RowsChanged
 from dqaf_tui.sources.detect import natural_key
+from dqaf_tui.widgets.key_footer import KeyFooter
 from dqaf_tui.widgets.operator_chart import OperatorChart
 from dqaf_tui.widgets.operator_data import ISSUE_WINDOW, OperatorProgress, read_views
 from dqaf_tui.widgets.operator_panels import (
@@ -92,7 +93,7 @@ class OperatorScreen(Screen[None]):
             yield Static(id="operator-issues", classes="section")
             yield TextBlock(id="operator-episodes", classes="section")
         yield StatusBar()
-        yield Footer()
+        yield KeyFooter()
 
     def on_mount(self) -> None:
         self.query_one("#operator-summary").border_title = (

@@ -1,8 +1,10 @@
 """The queue screen: every episode, the live panel while one is recorded, the filter.
 
 Thin: it draws the app's queue model and forwards keys to the station (decisions,
-opening an episode). Accept and redo apply to the highlighted episode and are enabled
-only when it has an assessment; undo only when it has a decision in force.
+opening an episode); while another full screen covers it, it only notes that the model
+changed and redraws when it is shown again. Accept and redo apply to the highlighted
+episode and are enabled only when it has an assessment; undo only when it has a
+decision in force.
 """
 
 from __future__ import annotations
@@ -11,13 +13,14 @@ from typing import ClassVar, cast
 
 from textual import on
 from textual.app import ComposeResult
-from textual.screen import Screen
-from textual.widgets import DataTable, Footer, Input
+from textual.screen import ModalScreen, Screen
+from textual.widgets import DataTable, Input
 
 from dqaf_tui import keymap as k
 from dqaf_tui.screens.messages import LiveChanged, RowsChanged
 from dqaf_tui.screens.queue_model import QueueRow
 from dqaf_tui.screens.station import Station
+from dqaf_tui.widgets.key_footer import KeyFooter
 from dqaf_tui.widgets.live_panel import LivePanel
 from dqaf_tui.widgets.queue_table import QueueTable
 from dqaf_tui.widgets.status_bar import StatusBar
@@ -44,6 +47,7 @@ class QueueScreen(Screen[None]):
     def __init__(self) -> None:
         super().__init__()
         self._binding_state: tuple[bool, ...] = ()
+        self._stale = False
 
     @property
     def station(self) -> Station:
@@ -55,7 +59,7 @@ class QueueScreen(Screen[None]):
         yield Input(placeholder="filter: words to match (episode, task, state, verdict, "
                     "decision) · enter to keep · escape to clear", id="filter")
         yield StatusBar()
-        yield Footer()
+        yield KeyFooter()
 
     def on_mount(self) -> None:
         self.redraw()
@@ -96,10 +100,29 @@ class QueueScreen(Screen[None]):
         if key is not None:
             panel.show(model.live[key], model.alerts.get(key, []), self.station.plan)
 
+    def _covered(self) -> bool:
+        """Another full screen (an episode, the progress view) hides this one."""
+        stack = self.app.screen_stack
+        above = stack[stack.index(self) + 1:] if self in stack else []
+        return any(not isinstance(screen, ModalScreen) for screen in above)
+
     def on_rows_changed(self, message: RowsChanged) -> None:
-        self.redraw()
+        # Rebuilding the table while an episode covers it would cost the screen on top
+        # (a decision there changes rows): redraw once this screen is back instead.
+        if self._covered():
+            self._stale = True
+        else:
+            self.redraw()
+
+    def on_screen_resume(self) -> None:
+        if self._stale:
+            self._stale = False
+            self.redraw()
 
     def on_live_changed(self, message: LiveChanged) -> None:
+        if self._covered():
+            self._stale = True
+            return
         model = self.station.model
         for key in message.keys:
             row, live = model.rows.get(key), model.live.get(key)

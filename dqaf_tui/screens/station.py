@@ -26,9 +26,9 @@ class EpisodeDetail:
 
 
 class DetailReader:
-    """Reads an episode's detail from the store (call it off the UI thread). Validated
-    reports are kept by assessment id (an assessment never changes), the newest
-    ``size`` of them, so stepping back and forth through the queue parses each once."""
+    """Makes an episode's detail from its queue row. Validated reports are kept by
+    assessment id (an assessment never changes), the newest ``size`` of them, so
+    stepping back and forth through the queue parses each once. Thread-safe."""
 
     def __init__(self, size: int = 32) -> None:
         self._cache: OrderedDict[int, Assessment] = OrderedDict()
@@ -36,9 +36,14 @@ class DetailReader:
         self._size = size
 
     def read(self, store: Any, key: str) -> EpisodeDetail | None:
+        """``key``'s detail as the store has it now (call it off the UI thread)."""
         row = load_row(store, key)
-        if row is None:
-            return None
+        return None if row is None else self.detail(row)
+
+    def detail(self, row: QueueRow) -> EpisodeDetail:
+        """The detail of ``row`` (its report already loaded): the report is validated
+        once per assessment id, a sub-millisecond pydantic pass, so a row in memory
+        can be shown without waiting for the store."""
         if row.assessment_id is None or row.report is None:
             return EpisodeDetail(row, None)
         with self._lock:
@@ -69,7 +74,13 @@ class Station(Protocol):
         """Show the newest assessed episode."""
 
     async def load_detail(self, key: str) -> EpisodeDetail | None:
-        """The detail of ``key`` (read off the UI thread), None if unknown."""
+        """The detail of ``key`` as the store has it (read off the UI thread), None if
+        unknown."""
+
+    def detail_now(self, key: str) -> EpisodeDetail | None:
+        """The detail of ``key`` from the queue model, without reading the store (None
+        if the model has no row for it): what a screen can show at once, before
+        :meth:`load_detail` confirms it."""
 
     def feedback_displayed(self, key: str, assessment_id: int) -> None:
         """The episode screen has shown this assessment and its feedback."""

@@ -6,11 +6,11 @@ from __future__ import annotations
 from rich.text import Text
 from textual.app import ComposeResult
 from textual.containers import Vertical
-from textual.widgets import Static
 
 from dqaf_tui.report import Assessment, Evidence, SemanticUpdate
 from dqaf_tui.widgets.frame_view import FrameView
 from dqaf_tui.widgets.timeline import STATUS_STYLES
+from dqaf_tui.widgets.wrapped_text import WrappedText
 
 
 def aligned_update(a: Assessment, e: Evidence) -> SemanticUpdate | None:
@@ -70,11 +70,11 @@ class EvidenceDetail(Vertical):
     """
 
     def compose(self) -> ComposeResult:
-        yield Static(id="evidence-text")  # wraps: rationales can be long
+        yield WrappedText(id="evidence-text")  # wraps: rationales can be long
         yield FrameView()
 
     def show(self, a: Assessment | None, e: Evidence | None) -> None:
-        body = self.query_one("#evidence-text", Static)
+        body = self.query_one("#evidence-text", WrappedText)
         frame = self.query_one(FrameView)
         if a is None or e is None:
             body.update(Text("no evidence: every segment within thresholds", style="dim")

@@ -8,9 +8,9 @@ from __future__ import annotations
 
 from rich.console import Group
 from rich.text import Text
-from textual.widgets import Static
 
 from dqaf_tui.report import Assessment, FeedbackItem
+from dqaf_tui.widgets.wrapped_text import WrappedText
 
 _MARK = {"major": ("MAJOR", "bold white on red"), "minor": ("minor", "black on yellow")}
 
@@ -39,7 +39,7 @@ def feedback_block(item: FeedbackItem, plan: list[str]) -> Text:
     return text
 
 
-class FeedbackPanel(Static):
+class FeedbackPanel(WrappedText):
     """The feedback items of one assessment (see module docstring)."""
 
     def show(self, assessment: Assessment | None) -> None:

@@ -10,9 +10,11 @@ same time axis as the progress trace above them (:mod:`.timeline`).
 from __future__ import annotations
 
 from rich.text import Text
+from textual.strip import Strip
 from textual.widget import Widget
 
 from dqaf_tui.report import Assessment
+from dqaf_tui.widgets.strips import LineCache
 from dqaf_tui.widgets.timeline import STATUS_STYLES, column_of, gutter, plot_width, runs
 
 SHORT_NAMES = {"action_saturation": "saturation", "ldlj": "jerk ldlj",
@@ -66,7 +68,9 @@ def metric_line(a: Assessment, name: str, width: int) -> Text:
 
 
 class MetricRows(Widget):
-    """Per-segment telemetry of one assessment (see module docstring)."""
+    """Per-segment telemetry of one assessment (see module docstring).
+
+    Drawn line by line from strips built once per assessment and size."""
 
     DEFAULT_CSS = """
     MetricRows { height: 5; }
@@ -75,6 +79,7 @@ class MetricRows(Widget):
     def __init__(self, *, id: str | None = None, classes: str | None = None) -> None:
         super().__init__(id=id, classes=classes)
         self._assessment: Assessment | None = None
+        self._lines = LineCache(self, self.lines)
 
     def show(self, assessment: Assessment | None) -> None:
         """Draw ``assessment``; the height changes (a new layout) only when the number
@@ -82,11 +87,15 @@ class MetricRows(Widget):
         self._assessment = assessment
         rows = max(1, len(assessment.metrics) if assessment else 1)
         self.styles.height = rows + self.styles.gutter.height
+        self._lines.invalidate()
         self.refresh()
 
-    def render(self) -> Text:
+    def lines(self, width: int, height: int) -> list[Text]:
+        """The rows for a content area ``width`` x ``height`` (one per metric)."""
         a = self._assessment
         if a is None or not a.metrics:
-            return Text("no telemetry metrics", style="dim italic")
-        width = plot_width(self.size.width)
-        return Text("\n").join(metric_line(a, name, width) for name in a.metrics)
+            return [Text("no telemetry metrics", style="dim italic")]
+        return [metric_line(a, name, plot_width(width)) for name in a.metrics]
+
+    def render_line(self, y: int) -> Strip:
+        return self._lines.line(y)

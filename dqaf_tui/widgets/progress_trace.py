@@ -13,8 +13,10 @@ from collections.abc import Sequence
 from itertools import pairwise
 
 from rich.text import Text
+from textual.strip import Strip
 from textual.widget import Widget
 
+from dqaf_tui.widgets.strips import LineCache
 from dqaf_tui.widgets.timeline import GUTTER, column_of, gutter, plot_width, runs, time_axis
 
 # Braille dot bits by (column in cell, row in cell): U+2800 + sum of bits.
@@ -54,7 +56,9 @@ def braille_curve(points: Sequence[tuple[float, float]], duration: float, width:
 
 
 class ProgressTrace(Widget):
-    """Progress over time with subtask bands (see module docstring)."""
+    """Progress over time with subtask bands (see module docstring).
+
+    Drawn line by line from strips built once per change of data, highlight or size."""
 
     DEFAULT_CSS = """
     ProgressTrace { height: 7; }
@@ -68,6 +72,7 @@ class ProgressTrace(Widget):
         self._anomalies: list[float] = []
         self._highlight: tuple[float, float] | None = None
         self._empty = "no semantic trace"
+        self._lines = LineCache(self, self.lines)
 
     def show(self, points: Sequence[tuple[float, float]], duration: float,
              plan: Sequence[str] = (), anomalies: Sequence[float] = (),
@@ -79,12 +84,15 @@ class ProgressTrace(Widget):
         self._plan = list(plan)
         self._anomalies = list(anomalies)
         self._empty = empty
+        self._lines.invalidate()
         self.refresh()
 
     def set_highlight(self, window: tuple[float, float] | None) -> None:
         """Tint the columns of ``window`` (t_start, t_end), or clear it with None."""
-        self._highlight = window
-        self.refresh()
+        if window != self._highlight:
+            self._highlight = window
+            self._lines.invalidate()
+            self.refresh()
 
     def _band(self, row: int, rows: int) -> int:
         if not self._plan:
@@ -101,12 +109,17 @@ class ProgressTrace(Widget):
             by_band.setdefault(self._band(r, rows), []).append(r)
         return {rs[len(rs) // 2]: f"{b + 1} {self._plan[b]}" for b, rs in by_band.items()}
 
-    def render(self) -> Text:
-        width = plot_width(self.size.width)
-        rows = max(2, self.size.height - 1)
+    def render_line(self, y: int) -> Strip:
+        return self._lines.line(y)
+
+    def lines(self, total_width: int, height: int) -> list[Text]:
+        """The plot rows then the time axis, for a content area ``total_width`` x
+        ``height``."""
+        width = plot_width(total_width)
+        rows = max(2, height - 1)
         if not self._points:
             blank = Text(" " * GUTTER) + Text(self._empty.center(width), style="dim italic")
-            return Text("\n").join([*(Text("") for _ in range(rows // 2)), blank])
+            return [*(Text("") for _ in range(rows // 2)), blank]
         cells = braille_curve(self._points, self._duration, width, rows)
         red = {column_of(t, self._duration, width) for t in self._anomalies}
         lit: set[int] = set()
@@ -126,4 +139,4 @@ class ProgressTrace(Widget):
                             f"{fg} {_HIGHLIGHT if c in lit else bg}".strip()))
             lines.append(gutter(labels.get(r, ""), style="dim") + runs(row))
         axis = Text(" " * GUTTER) + time_axis(self._duration, width)
-        return Text("\n").join([*lines, axis])
+        return [*lines, axis]
