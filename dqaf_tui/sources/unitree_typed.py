@@ -21,13 +21,14 @@ every file this one accepts.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from itertools import chain
 from operator import attrgetter
 from typing import Any
 
 import msgspec
 import numpy as np
 
-from dqaf_tui.robots import HANDS, PART_ORDER, BodyPart, RobotProfile, profile_for_ee_length
+from dqaf_tui.robots import PART_ORDER, RobotProfile, profile_for_ee_length
 
 
 class _Part(msgspec.Struct, gc=False):
@@ -55,8 +56,8 @@ class _Document(msgspec.Struct):
 
 
 _DECODER = msgspec.json.Decoder(_Document)
-_ATTRS = {BodyPart.LEFT_ARM: "left_arm", BodyPart.RIGHT_ARM: "right_arm",
-          BodyPart.LEFT_HAND: "left_ee", BodyPart.RIGHT_HAND: "right_ee"}
+#: The ``qpos`` of each part, in ``PART_ORDER`` (left arm, right arm, left hand, right hand).
+_PARTS = attrgetter("left_arm.qpos", "right_arm.qpos", "left_ee.qpos", "right_ee.qpos")
 _KINDS = ("states", "actions")
 
 
@@ -73,17 +74,21 @@ class TypedColumns:
     command: np.ndarray
 
 
-def _column(groups: list[_Group], attr: str) -> np.ndarray | None:
-    """(m, k) values of one part over the frames, or None unless every frame has the
-    part with a vector of one common length."""
-    parts = list(map(attrgetter(attr), groups))
-    if any(p is None for p in parts):
-        return None
+def _kind_rows(groups: list[_Group]) -> tuple[tuple[int, ...], np.ndarray] | None:
+    """(length of each part's vectors, values (m, sum of them)) of one kind (states or
+    actions) over the frames, in ``PART_ORDER``; None unless every frame has every
+    part, each part's vectors all of one length."""
     try:
-        values = np.asarray([p.qpos for p in parts], dtype=np.float64)
-    except ValueError:  # vectors of different lengths
+        vectors = list(map(_PARTS, groups))
+    except AttributeError:  # a null part
         return None
-    return values if values.ndim == 2 else None
+    lengths = {tuple(map(len, v)) for v in vectors}
+    if len(lengths) != 1:
+        return None
+    widths = lengths.pop()
+    flat = np.fromiter(chain.from_iterable(chain.from_iterable(vectors)), np.float64,
+                       count=len(vectors) * sum(widths))
+    return widths, flat.reshape(len(vectors), sum(widths))
 
 
 def decode_typed(raw: bytes, robot_hint: str | None = None) -> TypedColumns | None:
@@ -101,27 +106,20 @@ def decode_typed(raw: bytes, robot_hint: str | None = None) -> TypedColumns | No
             return None
     except OverflowError:
         return None
-    columns: dict[tuple[str, BodyPart], np.ndarray] = {}
-    for kind in _KINDS:
-        groups = list(map(attrgetter(kind), frames))
-        for part in PART_ORDER:
-            col = _column(groups, _ATTRS[part])
-            if col is None:
-                return None
-            columns[kind, part] = col
-    widths = {columns[kind, hand].shape[1] for kind in _KINDS for hand in HANDS}
-    if len(widths) != 1:
+    kinds = [_kind_rows(list(map(attrgetter(kind), frames))) for kind in _KINDS]
+    if kinds[0] is None or kinds[1] is None or kinds[0][0] != kinds[1][0]:
         return None
-    n_hand = widths.pop()
+    (widths, state), (_, command) = kinds
+    n_hand = widths[2]
+    if widths[3] != n_hand:
+        return None
     try:
         robot = profile_for_ee_length(n_hand, robot_hint)
     except (ValueError, KeyError):
         return None
     sizes = robot.part_sizes()
-    if any(columns[kind, p].shape[1] != sizes[p] for kind in _KINDS for p in PART_ORDER):
+    if widths != tuple(sizes[p] for p in PART_ORDER):
         return None
-    state, command = (np.concatenate([columns[kind, p] for p in PART_ORDER], axis=1)
-                      for kind in _KINDS)
     if not (np.isfinite(state).all() and np.isfinite(command).all()):
         return None
     colors = [f.colors or {} for f in frames]
