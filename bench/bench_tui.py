@@ -6,7 +6,8 @@ to the end of the first frame drawn with the next episode's detail on screen. Me
 ``--busy`` background threads burn CPU: ``--kind python`` (the worst case for the UI
 thread: pure-Python work competes with it for the interpreter lock) or ``--kind numpy``
 (array work that releases the lock; its BLAS runs on one thread, so each busy thread
-takes one core). Prints the median, 90th percentile and worst latency after one
+takes one core) or ``--kind analysis`` (the engine's own work: sample episodes read and
+assessed, one after another). Prints the median, 90th percentile and worst latency after one
 warm-up press; the target is under 100 ms.
 
 Presses are ``--gap`` seconds apart (default 0.1 s, a fast operator): each starts from
@@ -18,8 +19,8 @@ the cost of the press. ``--decided`` accepts every other episode first, so that 
 step also changes which keys the footer shows enabled, as in a working session.
 
     /work/venv/bin/python bench/bench_tui.py [--episodes 30] [--presses 40] [--busy 1]
-                                             [--kind python|numpy] [--width 120 --height 40]
-                                             [--gap 0.1] [--decided]
+                                             [--kind python|numpy|analysis]
+                                             [--width 120 --height 40] [--gap 0.1] [--decided]
 """
 
 from __future__ import annotations
@@ -85,6 +86,29 @@ def burn_numpy(stop: threading.Event) -> None:
         a = np.sqrt(a @ a.T) / 600.0
 
 
+def burn_analysis(stop: threading.Event) -> None:
+    """What the watch engine does with a finished episode, over and over: read a
+    recorder-format episode from disk and assess it with kinematic progress (the
+    sample task and its references; the numeric work of ``watch``)."""
+    from dqaf_tui.analysis.pipeline import assess
+    from dqaf_tui.session import Session
+    from dqaf_tui.sources.unitree_json import read_unitree_episode
+
+    folder = Path(__file__).resolve().parent.parent / "sample_episodes" / "pick_can"
+    session = Session()
+    episodes = sorted(p for p in folder.glob("episode_*") if p.is_dir())
+    task, source = session.task_for(episodes[0])
+    backends = session.backends_for(task)
+    while not stop.is_set():
+        for path in episodes:
+            if stop.is_set():
+                return
+            assess(read_unitree_episode(path), task, backends, session.context(source))
+
+
+BURNERS = {"python": burn_python, "numpy": burn_numpy, "analysis": burn_analysis}
+
+
 async def wait_until(condition: Any, timeout: float = 5.0) -> None:
     deadline = time.perf_counter() + timeout
     while not condition():
@@ -144,7 +168,7 @@ async def measure_in(args: argparse.Namespace, tmp: Path) -> list[float]:
                          and app.screen.detail is not None)
         await app.workers.wait_for_complete()
         stop = threading.Event()
-        burn = burn_numpy if args.kind == "numpy" else burn_python
+        burn = BURNERS[args.kind]
         burners = [threading.Thread(target=burn, args=(stop,), daemon=True)
                    for _ in range(args.busy)]
         for t in burners:
@@ -178,7 +202,7 @@ def main() -> int:
     parser.add_argument("--episodes", type=int, default=30)
     parser.add_argument("--presses", type=int, default=40)
     parser.add_argument("--busy", type=int, default=1, help="CPU-burning threads")
-    parser.add_argument("--kind", choices=("python", "numpy"), default="python",
+    parser.add_argument("--kind", choices=tuple(BURNERS), default="python",
                         help="what the busy threads run (python holds the interpreter lock)")
     parser.add_argument("--width", type=int, default=120)
     parser.add_argument("--height", type=int, default=40)
