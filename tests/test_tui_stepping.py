@@ -19,6 +19,7 @@ from dqaf_tui.screens.queue import QueueScreen
 from dqaf_tui.widgets.evidence_table import MAX_ROWS, EvidenceTable
 from dqaf_tui.widgets.key_footer import KeyFooter
 from dqaf_tui.widgets.queue_table import QueueTable
+from dqaf_tui.widgets.score_header import ScoreHeader
 from dqaf_tui.widgets.strips import text_segments
 from dqaf_tui.widgets.wrapped_text import WrappedText
 
@@ -205,3 +206,23 @@ def test_text_without_spans_keeps_its_style() -> None:
     console = Console()
     (segment,) = text_segments(Text("exceed", style="bold red"), console)
     assert segment.style == console.get_style("bold red")
+
+
+async def test_episodes_assessed_in_quick_succession_open_fully_drawn(tmp_path: Path) -> None:
+    """The second fresh assessment arrives before the first one's screen is mounted:
+    the screen that ends up open shows its episode's assessment, header included."""
+    app = make_app(tmp_path)  # opens fresh assessments automatically
+    async with app.run_test(size=(120, 40)) as pilot:
+        await settle(pilot)
+        for key in ("episode_0001", "episode_0002"):
+            app.engine.discover(key, state="complete")
+        await settle(pilot)
+        app.engine.assess("episode_0001", make_assessment("episode_0001", score=3.0))
+        app.engine.assess("episode_0002", make_assessment("episode_0002", score=7.0))
+        await settle(pilot)
+        screen = app.screen
+        assert isinstance(screen, EpisodeScreen) and screen.detail is not None
+        assert screen.detail.assessment is not None
+        header = str(screen.query_one(ScoreHeader).render())
+        assert screen.key in header and "no assessment yet" not in header
+        assert f"q {screen.detail.assessment.quality.score:.1f}/10" in header

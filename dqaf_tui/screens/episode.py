@@ -84,6 +84,7 @@ class EpisodeScreen(Screen[None]):
         self.query_one("#metrics").border_title = "Telemetry per segment (value / threshold)"
         self.query_one("#evidence").border_title = "Evidence"
         self.query_one(ScoreHeader).show(self.key, None, "loading")
+        self.detail = None  # anything shown before the screen was mounted is drawn again
         self.show_key(self.key)
 
     # ---- loading and drawing ----------------------------------------------------
@@ -114,8 +115,8 @@ class EpisodeScreen(Screen[None]):
         if (old is not None and old.row == detail.row and old.problem == detail.problem
                 and old.assessment is detail.assessment):
             return
-        same = (old is not None and old.row.key == detail.row.key
-                and old.row.assessment_id == detail.row.assessment_id)
+        same = (old is not None and old.assessment is not None
+                and old.assessment is detail.assessment)
         self.detail = detail
         self.key = detail.row.key
         row, a = detail.row, detail.assessment
