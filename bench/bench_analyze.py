@@ -39,7 +39,7 @@ from dqaf_tui.analysis.score import DEFAULT_WEIGHTS, metric_subscore, weighted_s
 from dqaf_tui.analysis.segments import runs, statuses
 from dqaf_tui.analysis.telemetry import measure
 from dqaf_tui.analysis.thresholds import resolve
-from dqaf_tui.commands.analyze import available_cpus
+from dqaf_tui.commands.analyze import available_cpus, default_jobs
 from dqaf_tui.episode import Episode, SourceFormat
 from dqaf_tui.simulate import EpisodeSpec, simulate, simulate_episode
 from dqaf_tui.simulate.motion import PLAN
@@ -217,12 +217,6 @@ def _untimed(stdout: bytes) -> list[dict[str, object]]:
     return reports
 
 
-def _workers(n: int) -> int:
-    from dqaf_tui.commands.analyze import MAX_JOBS, PARALLEL_FROM
-
-    return min(available_cpus(), MAX_JOBS, n) if n >= PARALLEL_FROM else 1
-
-
 def bench_cli(runs_: int, keep: Path | None) -> None:
     tmp = None
     if keep is None:
@@ -249,7 +243,7 @@ def bench_cli(runs_: int, keep: Path | None) -> None:
         print(f"  one process (--jobs 1): wall time {seq:.2f} s ({seq_med:.2f} s), "
               f"{(seq - startup) / max(1, len(lines)) * 1000:.1f} ms per episode after "
               f"start-up: {verdict(seq, 2.0)}")
-        print(f"  default ({_workers(len(lines))} workers): wall time {total:.2f} s "
+        print(f"  default ({default_jobs(len(lines))} workers): wall time {total:.2f} s "
               f"({total_med:.2f} s) for {len(lines)} JSON lines (exit {proc.returncode}, "
               f"median line {int(np.median(sizes))} bytes), {len(lines) / total:.0f} "
               f"episodes/s: {verdict(total, 2.0)}")

@@ -68,20 +68,20 @@ def _failure(handle: Any, error: DqafError) -> ReadFailure:
     return ReadFailure(episode={"id": handle.id, "path": str(handle.path)}, error=str(error))
 
 
-def _assess_one(session: Session, handle: Any) -> Assessment | ReadFailure:
+def _assessed(session: Session, handle: Any, task: Any, source: str, episode: Any
+              ) -> Assessment | ReadFailure:
+    """One episode already read, assessed on its own (a failure names it)."""
     from dqaf_tui.analysis.pipeline import assess
 
     try:
-        task, source = session.task_for(handle.path)
-        episode = handle.load()
         return assess(episode, task, session.backends_for(task), session.context(source))
     except DqafError as e:
         return _failure(handle, e)
 
 
 def _assess_chunk(session: Session, handles: Sequence[Any]) -> list[Assessment | ReadFailure]:
-    """The result of each handle, in order: what ``_assess_one`` gives, with the
-    episodes of one task assessed together (``assess_many``: one alignment pass)."""
+    """The result of each handle, in order: its report, or a failure naming it; the
+    episodes of one task are assessed together (``assess_many``: one alignment pass)."""
     from dqaf_tui.analysis.pipeline import assess_many
 
     out: list[Assessment | ReadFailure | None] = [None] * len(handles)
@@ -97,10 +97,16 @@ def _assess_chunk(session: Session, handles: Sequence[Any]) -> list[Assessment |
             reports = assess_many([ep for _, ep in items], task, session.backends_for(task),
                                   session.context(source))
         except DqafError:  # one of them cannot be assessed: each on its own says which
-            reports = [_assess_one(session, handles[i]) for i, _ in items]
+            reports = [_assessed(session, handles[i], task, source, ep) for i, ep in items]
         for (i, _), rep in zip(items, reports, strict=True):
             out[i] = rep
     return [r for r in out if r is not None]
+
+
+def _sequential(session: Session, handles: Sequence[Any]) -> Iterator[Assessment | ReadFailure]:
+    """Every handle's result in this process, chunk by chunk."""
+    for a, b in _chunks(len(handles), 1):
+        yield from _assess_chunk(session, handles[a:b])
 
 
 def _chunks(n: int, workers: int) -> list[tuple[int, int]]:
@@ -125,8 +131,12 @@ def _worker_count(requested: int, session: Session, n: int) -> int:
     if n < 2 or session.models.enabled or not sys.platform.startswith("linux") \
             or "fork" not in multiprocessing.get_all_start_methods():
         return 1  # model clients and their connections are not shared across a fork
-    if requested:
-        return min(requested, n)
+    return min(requested, n) if requested else default_jobs(n)
+
+
+def default_jobs(n: int) -> int:
+    """Worker processes for ``n`` episodes without ``--jobs``: one per CPU (at most
+    ``MAX_JOBS``) from ``PARALLEL_FROM`` episodes on, else 1."""
     return min(available_cpus(), MAX_JOBS, n) if n >= PARALLEL_FROM else 1
 
 
@@ -184,8 +194,7 @@ def _parallel(session: Session, handles: Sequence[Any], jobs: int
         except BrokenProcessPool:
             print("warning: a worker process died: assessing the rest in this process",
                   file=sys.stderr)
-            for h in handles[done:]:
-                yield _assess_one(session, h)
+            yield from _sequential(session, handles[done:])
         finally:
             pool.shutdown(wait=True, cancel_futures=True)
             _SHARED = None
@@ -205,8 +214,7 @@ def assess_all(args: argparse.Namespace) -> Iterator[Assessment | ReadFailure]:
     gc.freeze()
     if jobs > 1:
         return _parallel(session, handles, jobs)
-    return (res for a, b in _chunks(len(handles), 1)
-            for res in _assess_chunk(session, handles[a:b]))
+    return _sequential(session, handles)
 
 
 def run(args: argparse.Namespace) -> int:
