@@ -6,7 +6,10 @@ missing or outdated, the way ``analyze`` assesses (same Session, same ``assess``
 storing it the way the watcher does (``upsert_episode(..., state="analyzing")`` then
 ``add_assessment``).
 
-- **Episodes**: everything :func:`dqaf_tui.sources.detect.discover` finds under DIR.
+- **Episodes**: everything :func:`dqaf_tui.sources.detect.discover` finds under DIR;
+  with ``--episodes`` only those episodes of the LeRobot dataset(s) there
+  (``dqaf_tui.sources.selection``: a usage error when DIR holds other episodes or
+  lacks an index), so the command's results cover those episodes only.
 - **Key**: the key the store already has for that path (so a sub-folder of a watched
   tree reuses the watcher's keys), else the path relative to DIR (``key_of``, as the
   watcher names it); an episode of a LeRobot dataset is ``<dataset>/<episode id>``.
@@ -28,7 +31,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from dqaf_tui.commands.common import add_model_options, checked_task_file, model_options
+from dqaf_tui.commands.common import (
+    add_episodes_option,
+    add_model_options,
+    checked_task_file,
+    model_options,
+)
 from dqaf_tui.episode import SourceFormat
 from dqaf_tui.errors import DqafError, UsageError
 from dqaf_tui.fingerprint import fingerprint
@@ -40,6 +48,7 @@ from dqaf_tui.watch.tracker import last_change_wall
 
 if TYPE_CHECKING:
     from dqaf_tui.analytics.records import EpisodeRecord
+    from dqaf_tui.sources.selection import EpisodeSelection
 
 QUIET_SECONDS = 30.0
 _BUSY_STATES = ("recording", "analyzing")
@@ -50,13 +59,15 @@ Progress = Callable[[str], None]
 
 def add_store_options(p: argparse.ArgumentParser, task_help: str | None = None,
                       task_metavar: str = "TASK.toml") -> None:
-    """``--state-dir``, ``--reassess``, ``--task``, ``--no-vlm`` and the model options."""
+    """``--state-dir``, ``--reassess``, ``--task``, ``--episodes``, ``--no-vlm`` and the
+    model options."""
     p.add_argument("--state-dir", type=Path, metavar="S",
                    help="state folder holding the store (default: DIR/.dqaf)")
     p.add_argument("--reassess", action="store_true",
                    help="assess every episode again, even when its assessment is current")
     p.add_argument("--task", metavar=task_metavar, help=task_help or (
         "task file for episodes still to assess (default: task.toml next to the episodes)"))
+    add_episodes_option(p)
     add_model_options(p)
 
 
@@ -119,9 +130,11 @@ class _Keys:
 
 
 def collect(root: Path, session: Session, store: Store, *, reassess: bool = False,
-            progress: Progress | None = None) -> Collected:
-    """Assess into ``store`` every episode under ``root`` without a current assessment
-    (see the module docstring). Raises DqafError when ``root`` holds no episode."""
+            progress: Progress | None = None,
+            episodes: EpisodeSelection | None = None) -> Collected:
+    """Assess into ``store`` every episode under ``root`` (of ``episodes`` if given)
+    without a current assessment (see the module docstring). Raises DqafError when
+    ``root`` holds no episode, UsageError when ``episodes`` cannot be selected there."""
     from dqaf_tui.commands.common import FailedHandle, discover_all
 
     root = Path(root).resolve()
@@ -129,7 +142,7 @@ def collect(root: Path, session: Session, store: Store, *, reassess: bool = Fals
         raise UsageError(f"{root}: no such folder")
     keys = _Keys(root, store)
     out = Collected()
-    for handle in discover_all([root], session):
+    for handle in discover_all([root], session, episodes):
         if isinstance(handle, FailedHandle):
             raise handle.error
         key = keys(Path(handle.path), handle.format, handle.id)
@@ -197,7 +210,8 @@ def collect_records(args: argparse.Namespace, task_file: Path | None = None,
     with Store.open(state_dir_of(args.dir, args.state_dir)) as store, \
             ProgressReporter(enabled=sys.stderr.isatty()) as progress:
         collected = collect(args.dir, session, store, reassess=args.reassess,
-                            progress=progress.advance)
+                            progress=progress.advance,
+                            episodes=getattr(args, "episodes", None))
         for key, message in collected.failures:
             progress.warn(f"{key}: {message}")
         for key in collected.in_progress:

@@ -5,6 +5,9 @@
 - Without ``--json``: a table (episode, duration, score, verdict, errors, worst
   evidence). Progress and warnings go to stderr (a progress bar on a terminal).
 - ``--out DIR``: also writes ``<episode-id>.json`` per episode.
+- ``--episodes SPEC``: only these episodes of each LeRobot dataset PATH, by
+  ``episode_index`` (``0-5,9``, ``6-``; ``dqaf_tui.sources.selection``); an index a
+  dataset lacks, or a PATH that is not a dataset, is a usage error (exit status 2).
 - ``--jobs N``: with ``--no-vlm``, episodes are assessed in N worker processes
   (forked after the task, its references and backends are prepared, so they are read
   once). Default: one per CPU (at most 8) for 8 or more episodes, else 1; always 1
@@ -32,6 +35,7 @@ import orjson
 
 from dqaf_tui.commands.common import (
     add_assessing_options,
+    add_episodes_option,
     discover_all,
     session_from_args,
 )
@@ -51,6 +55,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="worker processes with --no-vlm (default: one per CPU for 8+ "
                         "episodes, else 1)")
     add_assessing_options(p)
+    add_episodes_option(p)
     p.set_defaults(run=run)
 
 
@@ -206,7 +211,7 @@ def assess_all(args: argparse.Namespace) -> Iterator[Assessment | ReadFailure]:
     """Assess every episode under the given paths; the results come in input order.
     With several jobs the workers are started before this returns."""
     session = session_from_args(args)
-    handles = list(discover_all(args.paths, session))
+    handles = list(discover_all(args.paths, session, getattr(args, "episodes", None)))
     jobs = _worker_count(getattr(args, "jobs", 1), session, len(handles))
     # Everything alive now (modules, the task, the handles) lives until the end: the
     # garbage collector need not traverse it again on every collection, nor the

@@ -3,6 +3,9 @@
 Measures every expert episode, sets per-metric thresholds and spreads at the episode
 and segment level (``analysis.calibration``) and writes them into the task file's
 ``[thresholds]`` table with their provenance. Fewer than 5 experts: a warning.
+``--episodes SPEC`` takes only those episodes of each LeRobot dataset EXPERT_PATH, by
+``episode_index`` (``0-5,9``, ``6-``; an index a dataset lacks, or a path that is not
+a dataset, is a usage error), e.g. to calibrate on some episodes and judge the rest.
 """
 
 from __future__ import annotations
@@ -11,6 +14,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from dqaf_tui.commands.common import add_episodes_option
 from dqaf_tui.errors import DqafError, UsageError
 
 
@@ -21,6 +25,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--task", type=Path, required=True, metavar="TASK.toml")
     p.add_argument("--percentile", type=float, default=95.0,
                    help="percentile of the experts' values used as threshold (default 95)")
+    add_episodes_option(p)
     p.set_defaults(run=run)
 
 
@@ -29,6 +34,7 @@ def run(args: argparse.Namespace) -> int:
     from dqaf_tui.analysis.telemetry import measure
     from dqaf_tui.episode import SourceFormat
     from dqaf_tui.sources.detect import discover
+    from dqaf_tui.sources.selection import select_episodes
     from dqaf_tui.task import load_task
 
     if not 0 < args.percentile <= 100:
@@ -44,7 +50,7 @@ def run(args: argparse.Namespace) -> int:
             print(f"error: {e}", file=sys.stderr)
             failed += 1
             continue
-        for h in handles:
+        for h in select_episodes(handles, args.episodes, path):
             try:
                 ep = h.load()
             except DqafError as e:

@@ -11,6 +11,24 @@ from pathlib import Path
 from dqaf_tui.episode import Episode
 from dqaf_tui.errors import DqafError, UsageError
 from dqaf_tui.session import ModelOptions, Session
+from dqaf_tui.sources.selection import EpisodeSelection, parse_selection, select_episodes
+
+EPISODES_HELP = ("episodes of a LeRobot dataset by episode_index: N, A-B (inclusive), A- "
+                 "(to the last), comma-separated, e.g. 0-5,9; an index the dataset lacks "
+                 "is an error; LeRobot datasets only")
+
+
+def _selection(text: str) -> EpisodeSelection:
+    try:
+        return parse_selection(text)
+    except UsageError as e:  # argparse's error: usage line and exit status 2
+        raise argparse.ArgumentTypeError(str(e)) from None
+
+
+def add_episodes_option(p: argparse.ArgumentParser) -> None:
+    """``--episodes SPEC`` (``dqaf_tui.sources.selection``); ``args.episodes`` is an
+    :class:`EpisodeSelection` or None."""
+    p.add_argument("--episodes", type=_selection, metavar="SPEC", help=EPISODES_HELP)
 
 
 def add_model_options(p: argparse.ArgumentParser) -> None:
@@ -65,15 +83,20 @@ class FailedHandle:
         raise self.error
 
 
-def discover_all(paths: Sequence[Path], session: Session) -> Iterator:
+def discover_all(paths: Sequence[Path], session: Session,
+                 episodes: EpisodeSelection | None = None) -> Iterator:
     """Episode handles of every path in order; a path without episodes yields a
-    handle whose ``load`` raises the error that lists what was looked for."""
+    handle whose ``load`` raises the error that lists what was looked for.
+    ``episodes`` (``--episodes``) filters each path's handles (``select_episodes``);
+    a selection the path cannot satisfy raises :class:`UsageError`."""
     from dqaf_tui.sources.detect import discover
 
     for path in paths:
         try:
             task, _ = session.task_for(path)
             topics = task.mcap
-            yield from discover(path, robot_hint=task.robot, mcap_topics=topics)
+            found = discover(path, robot_hint=task.robot, mcap_topics=topics)
         except DqafError as e:
             yield FailedHandle(id=path.name or str(path), path=path, error=e)
+            continue
+        yield from select_episodes(found, episodes, path)

@@ -51,13 +51,15 @@ class EpisodeHandle:
     """One episode found by :func:`discover`; ``load()`` reads it.
 
     ``load()`` returns an :class:`Episode` or raises :class:`EpisodeReadError` (never
-    another exception for bad input).
+    another exception for bad input). ``index``: the ``episode_index`` of an episode of
+    a LeRobot dataset (``path`` is the dataset root), else None.
     """
 
     id: str
     path: Path
     format: SourceFormat
     _loader: Callable[[], Episode] = field(repr=False, compare=False)
+    index: int | None = None
 
     def load(self) -> Episode:
         try:
@@ -106,7 +108,7 @@ def _lerobot(root: Path, robot_hint: str | None) -> list[EpisodeHandle]:
             raise err
 
         return [EpisodeHandle(root.name, root, SourceFormat.LEROBOT, fail)]
-    return [EpisodeHandle(h.id, root, SourceFormat.LEROBOT, h.load) for h in ds]
+    return [EpisodeHandle(h.id, root, SourceFormat.LEROBOT, h.load, h.index) for h in ds]
 
 
 def _is_dataset(path: Path) -> bool:
