@@ -16,6 +16,9 @@ from pydantic import BaseModel, ConfigDict, Field
 SCHEMA_VERSION = 1
 
 Status = Literal["ok", "near", "exceed"]
+#: An evidence item may also be ``info``: a fact for curation (an idle lead-in or
+#: lead-out), never an error.
+EvidenceStatus = Literal["ok", "near", "exceed", "info"]
 Severity = Literal["major", "minor"]
 
 
@@ -86,7 +89,7 @@ class Evidence(_Model):
     metric: str
     value: float | None = None
     threshold: float | None = None
-    status: Status = "exceed"
+    status: EvidenceStatus = "exceed"
     severity: Severity = "minor"
     t_start: float
     t_end: float
@@ -94,6 +97,20 @@ class Evidence(_Model):
     source: str = ""
     detail: str = ""
     segments: list[int] = Field(default_factory=list)
+
+
+class Trim(_Model):
+    """The idle ends of an episode and the trim suggested for curation (seconds).
+
+    ``lead_in_s`` / ``lead_out_s``: stillness before the first and after the last
+    deliberate motion; ``cut_start_s`` / ``cut_end_s``: what to cut at each end (the
+    idle end less a margin kept before and after the motion); the kept span is
+    ``[cut_start_s, duration_s - cut_end_s]``."""
+
+    lead_in_s: float = 0.0
+    lead_out_s: float = 0.0
+    cut_start_s: float = 0.0
+    cut_end_s: float = 0.0
 
 
 class ErrorCounts(_Model):
@@ -143,6 +160,7 @@ class Assessment(_Model):
     verdict_basis: str = "telemetry"
     plan: list[str] = Field(default_factory=list)
     plan_completed: bool | None = None
+    trim: Trim | None = None
     feedback: list[FeedbackItem] = Field(default_factory=list)
     provenance: Provenance
 

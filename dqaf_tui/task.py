@@ -59,6 +59,10 @@ class Thresholds(_Strict):
     n_experts: int = 0
     version: str = ""
     segment_seconds: float | None = None
+    #: shortest still run inside the task that is a hesitation (s; from the experts)
+    static_min_run_s: float | None = Field(default=None, gt=0.0)
+    #: ``<metric>.<level>: why`` for each threshold that fell back to its floor
+    floored: list[str] = Field(default_factory=list)
     episode: dict[str, MetricThreshold] = Field(default_factory=dict)
     segment: dict[str, MetricThreshold] = Field(default_factory=dict)
 

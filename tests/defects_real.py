@@ -16,7 +16,13 @@ consistent. The defects are those of ``peers.md`` ("How they do on real G1 data"
   (tracking drift; the real G1 idle command steps by 0.001 rad per joint, 0.004-0.006
   rad in norm) -> ``static_fraction``;
 - :func:`pin_to_limit`: a right-arm joint's command moves to its nearest URDF limit
-  (0.4 s minimum-jerk ramp), stays pinned for 3 s, then returns -> ``action_saturation``.
+  (0.4 s minimum-jerk ramp), stays pinned for 3 s, then returns -> ``action_saturation``;
+- :func:`retrace`: at time ``at`` the arms go back along their last ``back_s`` (2.25) s
+  in reverse order (played at 0.7-1.3x, with a 1-2 Hz wobble of ~0.015 rad per joint),
+  then do that motion forward again, and the original continues (the episode grows)
+  -> ``backtracking`` (``TIMING_INJECTORS``);
+- :func:`cut`: the recording stops at a fraction of its duration -> ``incomplete``
+  (``TIMING_INJECTORS``).
 
 Real episodes carry camera references; a defect that changes the timeline drops them.
 """
@@ -166,3 +172,73 @@ def pin_to_limit(ep: Episode, start: float, seconds: float = 3.0,
 
 
 INJECTORS = {"jerk": tremor, "chatter": chatter, "stall": stall, "saturation": pin_to_limit}
+
+
+def _wobble(n: int, dims: int, fps: float, amplitude: float,
+            rng: np.random.Generator) -> np.ndarray:
+    """(n, dims) smooth wobble: per column the mean of two sines of random frequency in
+    1-2 Hz and random phase, times ``amplitude``, raised-cosine tapered over 0.3 s at
+    both ends (zero at the first and last sample)."""
+    t = np.arange(n) / fps
+    f = rng.uniform(1.0, 2.0, (2, dims))
+    phase = rng.uniform(0.0, 2 * np.pi, (2, dims))
+    wave = np.sin(2 * np.pi * f[None] * t[:, None, None] + phase[None]).mean(axis=1)
+    return amplitude * _taper(t, 0.0, float(t[-1]), min(0.3, 0.5 * float(t[-1])))[:, None] \
+        * wave
+
+
+def retrace(ep: Episode, at: float, back_s: float = 2.25, speed_back: float = 0.8,
+            speed_forward: float = 1.2, wobble: float = 0.015, seed: int = 0) -> Injected:
+    """At the sample nearest after ``at``, insert the arms' way back along their last
+    ``back_s`` seconds (the reversed copy, played at ``speed_back``), then the same motion
+    forward again (at ``speed_forward``); the original then continues from ``at``.
+
+    The inserted arm command (and state, which follows its own past the same way) is
+    the original's linear interpolation at the mapped source times plus a wobble
+    (``_wobble``) of ``wobble`` rad per joint over the whole insertion; the hands hold
+    their value at ``at``. The episode grows by ``back_s / speed_back + back_s /
+    speed_forward`` seconds; the window runs from ``at`` to the end of the redo.
+    """
+    if not (0.5 <= speed_back <= 2.0 and 0.5 <= speed_forward <= 2.0):
+        raise ValueError("speeds are ratios near 1 (the retrace defect is 0.7-1.3x)")
+    rng = np.random.default_rng(seed)
+    t = ep.t - ep.t[0]
+    i0 = min(int(np.searchsorted(t, at)), ep.n_frames - 2)
+    t_at = float(t[i0])
+    if t_at - back_s < 0.0:
+        raise ValueError(f"cannot go back {back_s:g} s from {t_at:.2f} s")
+    n_back = round(back_s / speed_back * ep.fps)
+    n_fwd = round(back_s / speed_forward * ep.fps)
+    src = np.concatenate([t_at - back_s * np.arange(1, n_back + 1) / n_back,
+                          t_at - back_s + back_s * np.arange(1, n_fwd + 1) / n_fwd])
+    arms = ep.robot.columns(ARMS)
+    wave = _wobble(len(src), arms.size, ep.fps, wobble, rng)
+    parts = []
+    for arr in (ep.command, ep.state):
+        ins = np.repeat(arr[i0:i0 + 1], len(src), axis=0)
+        for c, j in enumerate(arms):
+            ins[:, j] = np.interp(src, t, arr[:, j]) + wave[:, c]
+        parts.append(np.concatenate([arr[:i0 + 1], ins, arr[i0 + 1:]]))
+    cmd, state = parts
+    t_new = np.arange(len(cmd), dtype=np.float64) / ep.fps
+    t_end = float(t_new[i0 + len(src)])
+    return Injected(_copy(ep, state, cmd, t_new, suffix="+retrace"), "backtracking",
+                    t_at, t_end,
+                    f"back {back_s:g} s at {speed_back:g}x, forward again at "
+                    f"{speed_forward:g}x, wobble {wobble:g} rad")
+
+
+def cut(ep: Episode, fraction: float = 0.5) -> Injected:
+    """The recording stopped at ``fraction`` of its duration (camera frames dropped)."""
+    if not 0.0 < fraction < 1.0:
+        raise ValueError("the cut lies inside the recording")
+    t = ep.t - ep.t[0]
+    at = fraction * ep.duration
+    keep = t < at
+    t_new = t[keep].copy()
+    return Injected(_copy(ep, ep.state[keep].copy(), ep.command[keep].copy(), t_new,
+                          suffix="+cut"), "incomplete", max(0.0, at - 2.5), at,
+                    f"recording cut at {at:.2f} s of {ep.duration:.2f} s")
+
+
+TIMING_INJECTORS = {"retrace": retrace, "cut": cut}

@@ -59,11 +59,11 @@ def test_writes_thresholds_with_provenance(experts: Path, task_file: Path, capsy
     assert len(th.experts) == 6 and len(set(th.experts)) == 6
     assert all(not Path(e).is_absolute() for e in th.experts)
     assert all((task_file.parent / e).resolve().is_dir() for e in th.experts)
-    for level in (th.episode, th.segment):
+    for key, level in (("episode", th.episode), ("segment", th.segment)):
         assert set(level) == set(METRICS)
         for name, lv in level.items():
-            assert lv.threshold >= METRICS[name].threshold_floor > 0
-            assert lv.spread >= METRICS[name].spread_floor > 0
+            assert lv.threshold >= METRICS[name].threshold_floor[key] > 0
+            assert lv.spread >= METRICS[name].spread_floor[key] > 0
     assert th.segment_seconds == 2.5
 
 
@@ -130,9 +130,12 @@ def test_floors_keep_a_never_triggered_metric_nonzero(
     th = load_task(task_file).thresholds
     assert th is not None
     sat = METRICS["action_saturation"]
-    for level in (th.episode, th.segment):
-        assert level["action_saturation"].threshold == sat.threshold_floor
-        assert level["action_saturation"].spread == sat.spread_floor
+    for key, level in (("episode", th.episode), ("segment", th.segment)):
+        assert level["action_saturation"].threshold == sat.threshold_floor[key]
+        assert level["action_saturation"].spread == sat.spread_floor[key]
+        # and the calibration says that the floor, not the experts, set it
+        assert any(f.startswith(f"action_saturation.{key}: ") and "are 0" in f
+                   for f in th.floored), th.floored
     code, out, _ = capsys_analyze(capsys, sorted(experts.iterdir())[0], task_file)
     report = json.loads(out)
     assert code == 0 and report["errors"]["major"] == 0

@@ -79,13 +79,14 @@ def detection(a: Assessment, inj: Injected) -> Evidence | None:
 def test_calibration_from_real_experts(real: RealSet) -> None:
     th = real.task.thresholds
     assert th is not None and th.n_experts == 6 and len(th.experts) == 6
-    for level in (th.episode, th.segment):
+    for key, level in (("episode", th.episode), ("segment", th.segment)):
         assert set(level) == set(METRICS)
         for name, lv in level.items():
-            assert lv.threshold >= METRICS[name].threshold_floor
-            assert lv.spread >= METRICS[name].spread_floor
+            assert lv.threshold >= METRICS[name].threshold_floor[key]
+            assert lv.spread >= METRICS[name].spread_floor[key]
     # the experts never come near a joint limit: the floor keeps the threshold nonzero
-    assert th.segment["action_saturation"].threshold == METRICS["action_saturation"].threshold_floor
+    floor = METRICS["action_saturation"].threshold_floor["segment"]
+    assert th.segment["action_saturation"].threshold == floor
     # a clean real 2.5 s segment: LDLJ 11-15.3; the threshold lies inside that range
     assert 13.0 < th.segment["ldlj"].threshold < 16.0
 

@@ -54,8 +54,9 @@ def test_registry_order_and_declared_constants() -> None:
     for name, m in METRICS.items():
         assert m.name == name and m.unit
         assert set(m.default_threshold) == {"episode", "segment"}
-        assert m.threshold_floor > 0 and m.spread_floor > 0
-        assert all(v >= m.threshold_floor for v in m.default_threshold.values())
+        assert set(m.threshold_floor) == set(m.spread_floor) == {"episode", "segment"}
+        assert all(v > 0 for v in (*m.threshold_floor.values(), *m.spread_floor.values()))
+        assert all(v >= m.threshold_floor[lv] for lv, v in m.default_threshold.items())
 
 
 def test_compute_shapes_and_whole_window_equals_the_episode() -> None:
@@ -201,13 +202,15 @@ def test_every_metric_is_finite_on_the_real_episodes(real_data_dir: Path) -> Non
             assert v is not None and math.isfinite(v), (f.name, name)
             w = vals.windows[name][:-1]
             if name == "ldlj":  # not judged where the arms are still (registry rule)
-                still = vals.windows["static_fraction"][:-1] >= STILL_FOR_SMOOTHNESS
+                held = vals.evidence["static_fraction"].arrays["still"]
+                still = np.array([held[a:b].mean() >= STILL_FOR_SMOOTHNESS
+                                  for a, b in windows[:-1]])
                 assert np.isfinite(w[~still]).all() and np.isnan(w[still]).all(), f.name
             else:
                 assert np.isfinite(w).all(), (f.name, name)
         # Clean demonstrations: no limit contact, one grasp and release or so of
-        # the right hand (the left never moves), some pauses but no long stall.
+        # the right hand (the left never moves), idle ends and short pauses only.
         assert vals.episode["action_saturation"] == 0.0
         assert 0.05 < vals.episode["gripper_chatter"] < 0.35
         assert vals.evidence["gripper_chatter"].arrays["state_left_hand"].max() == 0
-        assert vals.episode["static_fraction"] < 0.3
+        assert vals.episode["static_fraction"] == 0.0

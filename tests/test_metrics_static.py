@@ -74,9 +74,10 @@ def test_fast_back_and_forth_is_not_static_though_the_1s_fit_averages_it_away() 
     ev = STATIC.steps(inp)
     assert np.median(ev.arrays["speed"]) < ev.scalars["theta_static"]  # the 1 s slope
     # Only the reversals, where the elbow really stops: |cos| < 4 theta / peak speed.
-    assert STATIC.window(inp, ev, 0, 300) < 0.12
+    assert ev.arrays["still"].mean() < 0.12
+    assert STATIC.window(inp, ev, 0, 300) == 0.0
     loose = MetricInput.from_episode(episode(arms), MetricConfig(static_fast_factor=1e6))
-    assert STATIC.window(loose, STATIC.steps(loose), 0, 300) > 0.5
+    assert STATIC.steps(loose).arrays["still"].mean() > 0.5
 
 
 def test_a_pose_held_exactly_throughout_is_caught_by_the_floor() -> None:
@@ -113,12 +114,12 @@ def test_adaptive_threshold_is_a_fraction_of_p95_with_a_floor() -> None:
 
 
 def test_threshold_is_computed_once_for_the_whole_episode() -> None:
-    # The slow half is static relative to the fast half, also in its own window.
-    n = 300
+    # The slow middle is static relative to the fast ends, also in its own window.
+    n = 450
     arms = np.tile(POSE, (n, 1))
-    speed = np.where(np.arange(n) < 150, 1.0, 0.06)
+    speed = np.where((np.arange(n) < 150) | (np.arange(n) >= 300), 1.0, 0.06)
     arms[:, 3] += np.cumsum(speed) / FPS
-    _, seg = measure(arms, [(150 + 16, n)])
+    _, seg = measure(arms, [(150 + 16, 300 - 16)])
     assert seg[0] == 1.0
 
 

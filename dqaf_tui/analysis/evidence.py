@@ -4,6 +4,9 @@
   evidence item spanning its segments' time window.
 - Every item is aligned to the semantic update nearest to its window's midpoint,
   ``argmin_i |t_i - mid|`` (``method.md``), and carries that update's subtask.
+- The idle ends (``idle_lead_in``, ``idle_lead_out``) are items of status ``info``:
+  their duration in seconds, reported for curation and coaching, never an error. One
+  shorter than ``MIN_IDLE_S`` is not worth a line and gives no item.
 - Ids are stable: items are sorted by (start time, kind, metric) and numbered
   ``E1, E2, ...``; the same assessment inputs always give the same ids.
 """
@@ -15,7 +18,12 @@ from collections.abc import Sequence
 import numpy as np
 
 from dqaf_tui.analysis.segments import Run, Window
-from dqaf_tui.report import Evidence, SemanticUpdate
+from dqaf_tui.report import Evidence, SemanticUpdate, Trim
+
+#: Idle ends shorter than this (s) give no evidence item.
+MIN_IDLE_S = 0.5
+#: Of an idle end, this much (s) next to the motion is kept when trimming.
+TRIM_MARGIN_S = 0.3
 
 
 def from_runs(runs: Sequence[Run], windows: Sequence[Window], theta: dict[str, float],
@@ -30,6 +38,32 @@ def from_runs(runs: Sequence[Run], windows: Sequence[Window], theta: dict[str, f
             severity=r.severity, t_start=round(first.t_start, 3),  # type: ignore[arg-type]
             t_end=round(last.t_end, 3), source=source, detail=r.reason,
             segments=list(r.segments)))
+    return out
+
+
+def trim_of(lead_in_s: float, lead_out_s: float) -> Trim:
+    """The idle ends and the trim they suggest (``Trim``)."""
+    return Trim(lead_in_s=round(lead_in_s, 3), lead_out_s=round(lead_out_s, 3),
+                cut_start_s=round(max(0.0, lead_in_s - TRIM_MARGIN_S), 3),
+                cut_end_s=round(max(0.0, lead_out_s - TRIM_MARGIN_S), 3))
+
+
+def idle_ends(trim: Trim, duration: float) -> list[Evidence]:
+    """The ``info`` items of the idle lead-in and lead-out (module docstring)."""
+    out = []
+    if trim.lead_in_s >= MIN_IDLE_S:
+        out.append(Evidence(
+            id="", kind="telemetry", metric="idle_lead_in", value=trim.lead_in_s,
+            status="info", severity="minor", t_start=0.0, t_end=trim.lead_in_s,
+            source="telemetry", detail=f"the arms held still for {trim.lead_in_s:.1f} s "
+            f"before the first deliberate motion (trim {trim.cut_start_s:.1f} s)"))
+    if trim.lead_out_s >= MIN_IDLE_S:
+        start = round(max(0.0, duration - trim.lead_out_s), 3)
+        out.append(Evidence(
+            id="", kind="telemetry", metric="idle_lead_out", value=trim.lead_out_s,
+            status="info", severity="minor", t_start=start, t_end=round(duration, 3),
+            source="telemetry", detail=f"the arms held still for {trim.lead_out_s:.1f} s "
+            f"after the last deliberate motion (trim {trim.cut_end_s:.1f} s)"))
     return out
 
 

@@ -5,7 +5,8 @@ Order of work (``method.md``):
 
 1. telemetry: metric values over the episode and its segments (``telemetry.measure``);
 2. per-segment statuses against the segment thresholds, runs and the R3 rule;
-3. the semantic trace from the semantic backend at update times (when one is set);
+3. the semantic trace from the semantic backend at update times (when one is set),
+   refined at the end by the final pose (``completion.settle``);
 4. trace-derived anomalies (backtracking, progress drops, stalls, incomplete plan);
 5. evidence: telemetry runs and anomalies aligned to the nearest update, numbered;
 6. subscores, telemetry-only and joint score, error counts, verdict;
@@ -25,8 +26,10 @@ from dqaf_tui.analysis import evidence as ev
 from dqaf_tui.analysis import score as sc
 from dqaf_tui.analysis.anomalies import trace_anomalies
 from dqaf_tui.analysis.backends import FeedbackWriter, SemanticBackend, update_times
+from dqaf_tui.analysis.completion import settle
 from dqaf_tui.analysis.feedback import TemplateFeedback
 from dqaf_tui.analysis.metrics import METRICS
+from dqaf_tui.analysis.progress import EndState
 from dqaf_tui.analysis.segments import runs, statuses
 from dqaf_tui.analysis.telemetry import TelemetryMeasurement, measure, with_usable_rate
 from dqaf_tui.analysis.thresholds import ResolvedThresholds, resolve
@@ -42,6 +45,7 @@ from dqaf_tui.report import (
     Segment,
     SemanticUpdate,
     ThresholdInfo,
+    Trim,
 )
 from dqaf_tui.task import Task
 
@@ -95,6 +99,26 @@ def _segments(meas: TelemetryMeasurement, th: ResolvedThresholds, nu: float
     return segments, items
 
 
+def _end_state(backends: Backends, episode: Episode) -> EndState | None:
+    """The episode's final pose against the references', from the kinematic backend
+    (the cross-check next to a VLM, or the semantic backend itself; a cache around it
+    is looked through); None without one."""
+    for b in (backends.kinematic, backends.semantic):
+        b = getattr(b, "inner", b)
+        fn = getattr(b, "end_state", None)
+        if callable(fn):
+            return fn(episode)
+    return None
+
+
+def _trim(meas: TelemetryMeasurement) -> Trim | None:
+    """The idle ends found by the static fraction (None when it is undefined)."""
+    sc = meas.values.evidence["static_fraction"].scalars
+    if not sc.get("defined"):
+        return None
+    return ev.trim_of(sc["lead_in_s"], sc["lead_out_s"])
+
+
 def _num(x: float | None) -> float | None:
     if x is None or x != x:  # NaN
         return None
@@ -114,8 +138,9 @@ def assess(episode: Episode, task: Task, backends: Backends | None = None,
     t_start = time.perf_counter()
     episode = with_usable_rate(episode)
 
-    meas = _timed(timings, "telemetry", lambda: measure(episode, settings.segment_seconds))
     th = resolve(task)
+    meas = _timed(timings, "telemetry", lambda: measure(episode, settings.segment_seconds,
+                                                        th.metric_config()))
     segments, tele_items = _segments(meas, th, settings.near_fraction)
 
     plan = list(task.plan)
@@ -143,9 +168,14 @@ def assess(episode: Episode, task: Task, backends: Backends | None = None,
 
         trace, fusion_notes = fuse(trace, kin_trace)
         notes += fusion_notes
+    if trace:
+        trace, settled = settle(trace, len(plan), _end_state(backends, episode))
+        notes += [f"completion: {settled}"] if settled else []
     sem_items = trace_anomalies(trace, len(plan), episode.duration) if trace else []
+    trim = _trim(meas)
+    idle = ev.idle_ends(trim, episode.duration) if trim is not None else []
 
-    items = ev.number(ev.align(tele_items + sem_items, trace))
+    items = ev.number(ev.align(tele_items + idle + sem_items, trace))
     errors = ErrorCounts(
         major=sum(1 for e in items if e.severity == "major" and e.status == "exceed"),
         minor=sum(1 for e in items if e.severity == "minor" and e.status == "exceed"))
@@ -185,7 +215,7 @@ def assess(episode: Episode, task: Task, backends: Backends | None = None,
         evidence=items, errors=errors,
         verdict=verdict,  # type: ignore[arg-type]
         verdict_basis=basis,
-        plan=plan, plan_completed=completed,
+        plan=plan, plan_completed=completed, trim=trim,
         provenance=Provenance(
             version=__version__,
             semantic_backend=backends.semantic.name if backends.semantic else "none",

@@ -36,6 +36,15 @@ captioned frames, gives subtask, completion and progress. Numeric core: ``alignm
    L)``. Without a plan: one step, "Complete the task"; without frames: the plan's
    steps split ``[0, T]`` evenly; both give ``progress = 100 tau / T``.
 
+End state (:meth:`KinematicProgress.end_state`, for judging completion at the end of
+an episode, ``completion.py``): the mean feature row of the episode's last
+``END_WINDOW_S`` (0.5 s) against each reference's, as an RMS z-distance; it matches
+within ``max(END_TOLERANCE, 1.5 x the largest distance between two references' end
+states)``. On the 12 real G1 pick episodes (3 references) clean takes end 0-0.8 from
+the nearest reference end state, whatever their pace and idle ends; a take cut at half
+ends 0.4-1.5 from it, so the end state alone does not tell completion: ``completion.py``
+also asks that the trace reached the end of the plan first.
+
 Anomaly flag ``z_t``: the mean matched cost over the last ``window_s`` (RMS z-distance)
 exceeds ``anomaly_cost`` for every reference: the pose is far from every expert pose.
 Default ``max(2.0, 1.5 P95)`` of the references' windowed costs against each other
@@ -60,6 +69,8 @@ from dqaf_tui.robots import HANDS
 from dqaf_tui.task import Task
 
 SINGLE_STEP_PLAN = "Complete the task"
+END_WINDOW_S = 0.5
+END_TOLERANCE = 1.0
 #: Largest alignment stack (cells: queries x rows x reference rows) of one batch: 32 MB.
 BATCH_CELLS = 4_000_000
 
@@ -116,6 +127,19 @@ class _Phases:
 
 
 @dataclass(frozen=True)
+class EndState:
+    """How far the episode's final pose lies from the nearest reference's (RMS
+    z-distance) and the distance within which it matches."""
+
+    distance: float
+    tolerance: float
+
+    @property
+    def matches(self) -> bool:
+        return self.distance <= self.tolerance
+
+
+@dataclass(frozen=True)
 class _Match:
     """Per grid row of the query: aligned primary time, windowed matched cost (the
     lowest over the references) and the spread of the references' aligned times."""
@@ -164,8 +188,18 @@ class KinematicProgress:
             path = al.monotone_map(al.local_costs(r, self._refs[0]))
             self._maps.append(np.maximum.accumulate(path) * dt)
         self.motion_end = self._motion_end(self._refs[0])
+        k = max(1, round(END_WINDOW_S / dt))
+        self._ends = [r[-k:].mean(axis=0) for r in self._refs]
+        gaps = [float(al.local_costs(a[None], b[None])[0, 0])
+                for i, a in enumerate(self._ends) for b in self._ends[i + 1:]]
+        self.end_tolerance = max([END_TOLERANCE, *(1.5 * g for g in gaps)])
         self.moving_speed = self._moving_speed()
         self.anomaly_cost = anomaly_cost if anomaly_cost is not None else self._calibrate()
+
+    @property
+    def normalized_references(self) -> tuple[np.ndarray, ...]:
+        """The references' grid features as the alignment sees them (z-scored)."""
+        return tuple(self._refs)
 
     def _z(self, f: np.ndarray) -> np.ndarray:
         z = (f - self._mean) / self._scale
@@ -317,6 +351,19 @@ class KinematicProgress:
             matches += self._matches(qs[start:stop])
             start = stop
         return [(m, arms) for m, (_, arms) in zip(matches, grids, strict=True)]
+
+    def end_state(self, episode: Episode) -> EndState | None:
+        """The episode's final pose against the references' (module docstring); None
+        for an empty episode or one whose arms differ from the references'."""
+        if episode.n_frames == 0:
+            return None
+        feats, arms = _features(episode, None, self.dt)
+        if arms.shape[1] != self.n_arm:
+            return None
+        k = max(1, round(END_WINDOW_S / self.dt))
+        end = self._z(feats)[-k:].mean(axis=0)
+        d = min(float(al.local_costs(end[None], r[None])[0, 0]) for r in self._ends)
+        return EndState(round(d, 4), round(self.end_tolerance, 4))
 
     def update(self, episode: Episode, task: Task, t: float) -> SemanticUpdate:
         """The update at ``t`` (s from the first frame) from the samples up to ``t`` only."""

@@ -6,13 +6,17 @@ Calibrated values come from the task file's ``[thresholds]`` (written by
 metric's robot-profile default and the report says ``uncalibrated`` (for the whole
 set) or names the metrics that fell back. Floors apply to every source, so a
 hand-edited zero threshold cannot turn any contact into a violation.
+
+The calibration also fixes one metric constant: the shortest still run that is a
+hesitation (``static_min_run_s``), which :meth:`ResolvedThresholds.metric_config`
+hands to the metrics (default 1 s when uncalibrated).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from dqaf_tui.analysis.metrics import METRICS
+from dqaf_tui.analysis.metrics import METRICS, MetricConfig
 from dqaf_tui.task import Task
 
 LEVELS = ("episode", "segment")
@@ -32,18 +36,23 @@ class ResolvedThresholds:
     values: dict[str, dict[str, Level]]
     n_experts: int = 0
     notes: list[str] = field(default_factory=list)
+    min_run_s: float = MetricConfig.static_min_run_s
 
     def get(self, level: str, metric: str) -> Level:
         return self.values[level][metric]
 
+    def metric_config(self) -> MetricConfig:
+        """The metric constants these thresholds were calibrated with."""
+        return MetricConfig(static_min_run_s=self.min_run_s)
 
-def default_spread(metric_name: str, theta: float) -> float:
+
+def default_spread(metric_name: str, theta: float, level: str = "segment") -> float:
     """Uncalibrated spread: ``max(floor, min(|theta| / 2, 2 floor))``.
 
     Half the threshold for fractions and rates, but never more than twice the floor,
     so a log-scale metric (LDLJ, threshold ~15-21) does not get a spread of several
     units, which would let almost any jerk keep a perfect subscore."""
-    floor = METRICS[metric_name].spread_floor
+    floor = METRICS[metric_name].spread_floor[level]
     return max(floor, min(0.5 * abs(theta), 2.0 * floor))
 
 
@@ -56,11 +65,11 @@ def resolve(task: Task | None) -> ResolvedThresholds:
         for lv in LEVELS:
             table = (cal.episode if lv == "episode" else cal.segment) if cal else {}
             if name in table:
-                theta = max(table[name].threshold, m.threshold_floor)
-                spread = max(table[name].spread, m.spread_floor)
+                theta = max(table[name].threshold, m.threshold_floor[lv])
+                spread = max(table[name].spread, m.spread_floor[lv])
             else:
                 theta = m.default_threshold[lv]
-                spread = default_spread(name, theta)
+                spread = default_spread(name, theta, lv)
                 if cal is not None and f"{name}" not in fell_back:
                     fell_back.append(name)
             values[lv][name] = Level(float(theta), float(spread))
@@ -73,4 +82,6 @@ def resolve(task: Task | None) -> ResolvedThresholds:
         notes.append("defaults used for uncalibrated metrics: " + ", ".join(fell_back))
     if 0 < cal.n_experts < 5:
         notes.append(f"only {cal.n_experts} expert episodes: thresholds are rough (5+ advised)")
-    return ResolvedThresholds(cal.source, values, cal.n_experts, notes)
+    notes += [f"floor used for {f}" for f in cal.floored]
+    min_run = max(cal.static_min_run_s or 0.0, MetricConfig.static_min_run_s)
+    return ResolvedThresholds(cal.source, values, cal.n_experts, notes, min_run)

@@ -103,7 +103,8 @@ class LiveAssessment:
                 if t not in self._pending:
                     self._pending[t] = self.pool.submit(self._compute, episode, t)
                 k += 1
-        meas = measure(episode, self.task.analysis.segment_seconds)
+        meas = measure(episode, self.task.analysis.segment_seconds,
+                       self._thresholds.metric_config())
         done = max(0, len(meas.windows) - 1)  # the last window is still growing
         if done > self._segments_seen:
             self._segments_seen = done

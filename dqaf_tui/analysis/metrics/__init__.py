@@ -19,10 +19,18 @@ one class with ``steps`` and ``window`` and one line in ``METRICS``.
 Undefined values are ``None`` at the episode level and NaN in the window arrays; no
 metric ever returns NaN or inf as a value.
 
-One rule joins two metrics: LDLJ is undefined in a window where the arms are static
-``STILL_FOR_SMOOTHNESS`` (80 %) of the time or more. The jerk of a held pose is the
-jerk of tracking noise (an idle real G1 arm scores about as high as tremor), so a stall
-would be reported twice, once as jerky motion; it is the static fraction's to report.
+One rule joins two metrics: LDLJ is undefined in a window where the arms are still
+``STILL_FOR_SMOOTHNESS`` (80 %) of the time or more (every still step counts here,
+idle ends included: ``still`` of the static fraction's evidence). The jerk of a held
+pose is the jerk of tracking noise (an idle real G1 arm scores about as high as
+tremor), so a stall or an idle end would be reported as jerky motion; it is the static
+fraction's to report. Except where the arm oscillates in place: when the median squared
+jerk of the window's still steps exceeds ``TREMOR_FACTOR`` (5) times the median of the
+episode's moving steps, the window is a tremor, not a held pose, and LDLJ judges it.
+On the 12 real G1 pick episodes the still steps' median squared jerk is 0.3-1.9 times
+that of the moving steps (tracking noise); a 5 Hz, 0.02 rad tremor on three joints of
+a held arm is 30-80 times it (3e5 rad^2/s^6), and the 1 s command speed, which averages
+the tremor away, calls 80-98 % of its steps still.
 """
 
 from __future__ import annotations
@@ -43,6 +51,7 @@ __all__ = ["METRICS", "Metric", "MetricConfig", "MetricInput", "MetricValues",
            "StepEvidence", "compute"]
 
 STILL_FOR_SMOOTHNESS = 0.8
+TREMOR_FACTOR = 5.0
 
 METRICS: dict[str, Metric] = {
     m.name: m for m in (Saturation(), Ldlj(), Chatter(), StaticFraction())
@@ -95,15 +104,36 @@ def compute(inp: MetricInput, windows: Sequence[tuple[int, int]]) -> MetricValue
         undefined = int(np.isnan(vals).sum())
         if undefined and episode[name] is not None:
             notes.append(f"{name}: undefined in {undefined} of {len(bounds)} windows")
-    _no_smoothness_when_still(per_window, notes)
+    _no_smoothness_when_still(bounds, per_window, evidence, notes)
     return MetricValues(episode, per_window, evidence, notes)
 
 
-def _no_smoothness_when_still(per_window: dict[str, np.ndarray], notes: list[str]) -> None:
-    """LDLJ -> NaN where the static fraction is >= ``STILL_FOR_SMOOTHNESS`` (module doc)."""
-    still = per_window["static_fraction"] >= STILL_FOR_SMOOTHNESS
-    hide = still & np.isfinite(per_window["ldlj"])
-    if hide.any():
-        per_window["ldlj"] = np.where(hide, np.nan, per_window["ldlj"])
-        notes.append(f"ldlj: not judged in {int(hide.sum())} windows where the arms were "
+def _no_smoothness_when_still(bounds: Sequence[tuple[int, int]],
+                              per_window: dict[str, np.ndarray],
+                              evidence: dict[str, StepEvidence], notes: list[str]) -> None:
+    """LDLJ -> NaN in windows where the arms hold still (module docstring)."""
+    static, ldlj = evidence["static_fraction"], evidence["ldlj"]
+    if not static.scalars.get("defined") or not ldlj.scalars.get("defined"):
+        return
+    still, jerk = static.arrays["still"], ldlj.arrays["jerk_sq"]
+    moving = jerk[~still]
+    ref = float(np.median(moving if moving.size else jerk))
+    values = per_window["ldlj"]
+    hidden = tremor = 0
+    for j, (a, b) in enumerate(bounds):
+        if b <= a or not np.isfinite(values[j]):
+            continue
+        held = still[a:b]
+        if held.mean() < STILL_FOR_SMOOTHNESS:
+            continue
+        if float(np.median(jerk[a:b][held])) > TREMOR_FACTOR * ref:
+            tremor += 1
+            continue
+        values[j] = np.nan
+        hidden += 1
+    if hidden:
+        notes.append(f"ldlj: not judged in {hidden} windows where the arms were "
                      f"still {STILL_FOR_SMOOTHNESS:.0%} of the time or more")
+    if tremor:
+        notes.append(f"ldlj: judged in {tremor} windows where the arms held their place "
+                     f"but oscillated (jerk over {TREMOR_FACTOR:g}x that of their motion)")

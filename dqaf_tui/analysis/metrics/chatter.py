@@ -50,8 +50,11 @@ class Chatter:
     opens each hand once or twice: 2-4 transitions in 10-20 s is 0.1-0.4/s; a quick
     re-grasp puts 2 transitions (0.8/s) in a 2.5 s segment, 3 or more (1.2/s) in one
     segment is toggling, and the default spread (half the threshold) makes 5 or more
-    a major error. Threshold floor 0.5/s (one transition per 2 s is never chatter),
-    spread floor 0.4/s (one transition per 2.5 s segment).
+    a major error. Threshold floors: episode 0.5/s (one transition per 2 s is never
+    chatter), segment 0.8/s (a grasp and a release, or a quick re-grasp, in one 2.5 s
+    segment is normal handling: only a third transition exceeds); spread floor 0.4/s
+    (one transition per 2.5 s segment). Smooth experts that grasp once in a segment
+    give a segment P95 of 0.4/s, which would make a quick re-grasp a violation.
 
     Evidence: ``transitions`` (N,) transitions at each step, all hands; ``state_<hand>``
     (N,) int8 binary state per hand; scalars ``<hand>_lo`` and ``<hand>_hi`` (range).
@@ -60,8 +63,9 @@ class Chatter:
     name = "gripper_chatter"
     unit = "transitions/s"
     default_threshold = MappingProxyType({"episode": 0.5, "segment": 1.2})
-    threshold_floor = 0.5
-    spread_floor = 0.4
+    threshold_floor = MappingProxyType({"episode": 0.5, "segment": 0.8})
+    spread_floor = MappingProxyType({"episode": 0.4, "segment": 0.4})
+    median_margin = 0.0
 
     def steps(self, inp: MetricInput) -> StepEvidence:
         n, cfg = inp.n, inp.config

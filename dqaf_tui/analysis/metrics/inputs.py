@@ -58,6 +58,10 @@ class MetricConfig:
     - ``static_fast_window_s`` and ``static_fast_factor``: a step is static only if
       its speed over this short span is also below ``factor * theta_static``, so fast
       back-and-forth motion, which the 1 s fit averages away, is not a stall.
+    - ``static_min_run_s``: inside the active part, a still run is a hesitation only
+      when it lasts at least this long (s); shorter pauses (a grasp settling) are
+      normal. ``calibrate`` sets it from the experts' longest still runs, never below
+      1 s.
     - ``smoothing_cutoff_hz``: the LDLJ's Savitzky-Golay window is the shortest whose
       smoothing response is 3 dB down at ``min(smoothing_cutoff_hz, 0.4 fs)``.
     - ``ldlj_source``: ``command`` (what the operator produced; the measured state is
@@ -77,6 +81,7 @@ class MetricConfig:
     static_window_s: float = 1.0
     static_fast_window_s: float = 0.2
     static_fast_factor: float = 4.0
+    static_min_run_s: float = 1.0
     smoothing_cutoff_hz: float = 10.0
     ldlj_source: LdljSource = "command"
     ldlj_min_peak_speed: float = 0.05
@@ -88,9 +93,9 @@ class MetricConfig:
         if not 0.0 <= self.chatter_open < self.chatter_close <= 1.0:
             raise ValueError("chatter bands need 0 <= chatter_open < chatter_close <= 1")
         if min(self.static_window_s, self.static_fast_window_s, self.static_fast_factor,
-               self.smoothing_cutoff_hz) <= 0:
-            raise ValueError("window spans, static_fast_factor and smoothing_cutoff_hz "
-                             "must be positive")
+               self.smoothing_cutoff_hz, self.static_min_run_s) <= 0:
+            raise ValueError("window spans, static_fast_factor, smoothing_cutoff_hz and "
+                             "static_min_run_s must be positive")
         if self.ldlj_source not in ("command", "state"):
             raise ValueError("ldlj_source must be 'command' or 'state'")
 
@@ -191,8 +196,14 @@ class Metric(Protocol):
     name: str
     unit: str
     default_threshold: Mapping[str, float]
-    threshold_floor: float
-    spread_floor: float
+    #: per level (``episode``, ``segment``): the lowest threshold and spread that
+    #: carry physical meaning (used when the experts' values say nothing, and as a
+    #: bound on hand edits)
+    threshold_floor: Mapping[str, float]
+    spread_floor: Mapping[str, float]
+    #: a calibrated threshold lies at least this far above the experts' median (0:
+    #: no such bound): differences smaller than it are not a change in quality
+    median_margin: float
 
     def steps(self, inp: MetricInput) -> StepEvidence:
         """Per-step evidence over the whole episode."""

@@ -36,8 +36,9 @@ class Saturation:
     dimension-steps of an episode is already unusual; a 2.5 s segment with one of 14
     joints pinned for 70 % of it scores 0.05, for all of it 1/14 = 0.071 (exceed), and
     two joints pinned throughout (0.14) are more than one spread (0.05) beyond.
-    Threshold floor 0.01 and spread floor 0.05, so that experts who never touch a
-    limit do not make every brief contact a violation.
+    Threshold floor 0.01 (one of 14 joints within its margin for a third of a second
+    of a 2.5 s segment: a brief touch stays under it) and spread floor 0.05, so that
+    experts who never touch a limit do not make every brief contact a violation.
 
     Evidence: ``saturated`` (N,) bool, any valid dimension near a bound; ``fraction``
     (N,) fraction of valid dimensions near a bound; scalar ``valid_dims``.
@@ -46,8 +47,9 @@ class Saturation:
     name = "action_saturation"
     unit = "fraction of dimension-steps"
     default_threshold = MappingProxyType({"episode": 0.02, "segment": 0.05})
-    threshold_floor = 0.01
-    spread_floor = 0.05
+    threshold_floor = MappingProxyType({"episode": 0.01, "segment": 0.01})
+    spread_floor = MappingProxyType({"episode": 0.05, "segment": 0.05})
+    median_margin = 0.0
 
     def steps(self, inp: MetricInput) -> StepEvidence:
         n = inp.n

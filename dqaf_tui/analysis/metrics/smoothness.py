@@ -114,6 +114,12 @@ class Ldlj:
     and the threshold floor. Spread floor 1.0: a factor e = 2.7 in jerk. Values
     depend on the sampling rate (the filter changes with it): calibrate per task.
 
+    Median margin 1.0: a calibrated threshold lies at least a factor e in jerk above
+    the experts' median segment. Smooth experts have a tight distribution (the 5
+    smoothest real episodes: segment P50 13.6, P95 14.3), while clean takes of other
+    operators reach 14.4-15.2 in a few segments; a P95 that close to the median would
+    make every operator a little jerkier than the experts "jerky again and again".
+
     Evidence: ``jerk_sq`` = squared jerk norm (rad^2/s^6) and ``speed`` = speed norm
     (rad/s); scalar ``window`` (filter length, samples).
     """
@@ -121,8 +127,9 @@ class Ldlj:
     name = "ldlj"
     unit = "ln(dimensionless jerk)"
     default_threshold = MappingProxyType({"episode": 21.0, "segment": 15.0})
-    threshold_floor = 5.32
-    spread_floor = 1.0
+    threshold_floor = MappingProxyType({"episode": 5.32, "segment": 5.32})
+    spread_floor = MappingProxyType({"episode": 1.0, "segment": 1.0})
+    median_margin = 1.0
 
     def steps(self, inp: MetricInput) -> StepEvidence:
         n = inp.n

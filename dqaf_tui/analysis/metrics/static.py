@@ -6,8 +6,11 @@ norm is never near zero), so this uses the command *speed* over the arm dimensio
     v_t = || (d/dt) a_t ||  over static_window_s        (rad/s, norm over arm dims)
     u_t = || (d/dt) a_t ||  over static_fast_window_s
     theta_static = max(static_floor, k * P95(v over the whole episode))
-    static_t = v_t < theta_static  and  u_t < static_fast_factor * theta_static
-    f_static(window) = (1 / n) * sum over the window's n steps of static_t
+    still_t  = v_t < theta_static  and  u_t < static_fast_factor * theta_static
+    static_t = still_t  inside the active part [a, b) (``idle_ends.py``), in a run of
+               consecutive still steps lasting at least ``static_min_run_s``
+    f_static(window)  = (1 / n) * sum over the window's n steps of static_t
+    f_static(episode) = (1 / (b - a)) * sum over the active part of static_t
 
 ``d/dt a_t`` over a span is the slope of a local linear least-squares fit (a
 Savitzky-Golay first-derivative filter of order 1; the first and last half-spans take
@@ -23,6 +26,14 @@ changes nothing for drift (a factor 4 above the threshold).
 ``theta_static`` is computed once over the whole episode and used for every window, so
 a segment is judged against the episode's own motion; the absolute floor catches an
 episode that is static throughout (its P95 is drift only).
+
+**Hesitation, not stillness.** Standing still before the first and after the last
+deliberate motion is an idle end (lead-in, lead-out: reported on their own, never a
+hesitation). Inside the active part only a continuous still run of
+``static_min_run_s`` or more (default 1 s, calibrated from the experts' longest still
+runs) is a hesitation: on the 12 real G1 pick episodes the still runs inside the task
+last 0.1-0.6 s (a grasp settling), while a stall lasts seconds. An episode without any
+deliberate motion is active throughout, so a take that never moves is all hesitation.
 """
 
 from __future__ import annotations
@@ -31,6 +42,7 @@ from types import MappingProxyType
 
 import numpy as np
 
+from dqaf_tui.analysis.metrics.idle_ends import active_part, runs
 from dqaf_tui.analysis.metrics.inputs import MetricInput, StepEvidence
 from dqaf_tui.analysis.metrics.smoothness import savgol
 
@@ -51,29 +63,43 @@ class StaticFraction:
     """Fraction of steps without commanded arm motion (see the module docstring).
 
     Defaults (uncalibrated): episode 0.3, segment 0.8. Clean real G1 pick episodes
-    score 0.0..0.23 over the episode (pauses at the start and the end; one of 59
-    clean 2.5 s segments is static throughout, P95 0.55); with a 6 s stall of real
-    idle-arm drift injected they score 0.19..0.62 (median 0.46), the stall's first
-    segment 0.31..0.95 and its second 0.56..1.0 (1.0 in 10 of 12). So a segment
-    exceeds when it is nearly all static, and two in a row (a 5 s stall) make a major
-    error. Threshold and spread floors 0.1.
+    have no hesitation at all (every still run inside the task is under 1 s), so their
+    experts' P95 is 0 and says nothing: the floors carry the physical meaning instead.
+    Segment floor 0.5: a hesitation covers more than half the segment (over 1.25 s of
+    2.5 s); with the segment spread floor 0.4 one segment is a major error only when
+    it is still over 90 % of the time, and otherwise two exceeding segments in a row
+    are, which takes a hesitation of about 3 s or more (a 6 s stall fills two or three
+    segments at 1.0). Episode floor 0.15 (spread 0.15): 15 % of the active part spent
+    in hesitations, e.g. 2 s in a 13 s take.
 
-    Evidence: ``static`` (N,) bool, ``speed`` (N,) and ``fast_speed`` (N,) rad/s (1 s
-    and 0.2 s spans); scalars ``theta_static``, ``p95_speed``, ``window`` (samples).
+    Evidence: ``static`` (N,) bool (hesitation steps), ``still`` (N,) bool (every
+    still step, idle ends included), ``active`` (N,) bool, ``speed`` (N,) and
+    ``fast_speed`` (N,) rad/s (1 s and 0.2 s spans); scalars ``theta_static``,
+    ``p95_speed``, ``window`` (samples), ``active_start`` and ``active_stop``
+    (samples), ``lead_in_s``, ``lead_out_s``, ``moved`` (1 when the episode has a
+    deliberate motion), ``longest_still_s`` (the longest still run inside the active
+    part, whatever its length: what calibration reads) and ``min_run_s``.
     """
 
     name = "static_fraction"
     unit = "fraction of steps"
     default_threshold = MappingProxyType({"episode": 0.3, "segment": 0.8})
-    threshold_floor = 0.1
-    spread_floor = 0.1
+    threshold_floor = MappingProxyType({"episode": 0.15, "segment": 0.5})
+    spread_floor = MappingProxyType({"episode": 0.15, "segment": 0.4})
+    median_margin = 0.0
 
     def steps(self, inp: MetricInput) -> StepEvidence:
         n, cfg = inp.n, inp.config
         w = static_window(inp.fps, cfg.static_window_s)
-        ev = StepEvidence(self.name, {"static": np.zeros(n, dtype=bool), "speed": np.zeros(n),
+        ev = StepEvidence(self.name, {"static": np.zeros(n, dtype=bool),
+                                      "still": np.zeros(n, dtype=bool),
+                                      "active": np.ones(n, dtype=bool), "speed": np.zeros(n),
                                       "fast_speed": np.zeros(n)},
-                          excluded=list(inp.excluded), scalars={"window": float(w)})
+                          excluded=list(inp.excluded),
+                          scalars={"window": float(w), "active_start": 0.0,
+                                   "active_stop": float(n), "lead_in_s": 0.0,
+                                   "lead_out_s": 0.0, "moved": 0.0, "longest_still_s": 0.0,
+                                   "min_run_s": cfg.static_min_run_s})
         if inp.arm_cmd.shape[1] == 0:
             ev.notes.append("no arm dimension: static fraction undefined")
             return ev
@@ -86,13 +112,31 @@ class StaticFraction:
                       inp.dt)
         p95 = float(np.percentile(speed, 95.0))
         theta = max(cfg.static_floor, cfg.static_fraction_of_p95 * p95)
-        ev.arrays.update(speed=speed, fast_speed=fast,
-                         static=(speed < theta) & (fast < cfg.static_fast_factor * theta))
-        ev.scalars.update(defined=1.0, theta_static=theta, p95_speed=p95)
+        still = (speed < theta) & (fast < cfg.static_fast_factor * theta)
+        part = active_part(inp.arm_cmd, inp.hands, still)
+        active = part.mask(n)
+        inside = runs(still & active)
+        lengths = inside[:, 1] - inside[:, 0]
+        min_run = max(1, round(cfg.static_min_run_s * inp.fps))
+        static = np.zeros(n, dtype=bool)
+        for a, b in inside[lengths >= min_run]:
+            static[a:b] = True
+        ev.arrays.update(speed=speed, fast_speed=fast, still=still, active=active,
+                         static=static)
+        ev.scalars.update(
+            defined=1.0, theta_static=theta, p95_speed=p95, moved=float(part.moved),
+            active_start=float(part.start), active_stop=float(part.stop),
+            lead_in_s=inp.duration(0, part.start), lead_out_s=inp.duration(part.stop, n),
+            longest_still_s=float(lengths.max()) / inp.fps if lengths.size else 0.0)
         return ev
 
     def window(self, inp: MetricInput, ev: StepEvidence, start: int, stop: int
                ) -> float | None:
+        """Hesitation steps over the window's steps; over the whole episode, over the
+        active part's steps (the idle ends are not part of the task)."""
         if not ev.scalars.get("defined") or stop <= start:
             return None
-        return float(np.count_nonzero(ev.arrays["static"][start:stop])) / (stop - start)
+        hesitating = float(np.count_nonzero(ev.arrays["static"][start:stop]))
+        if start == 0 and stop == inp.n:
+            return hesitating / max(1.0, ev.scalars["active_stop"] - ev.scalars["active_start"])
+        return hesitating / (stop - start)
