@@ -7,7 +7,8 @@ else built-in defaults, and the report says which (``provenance.task_source``).
 Backends are chosen once per task: the kinematic progress backend when the task has a
 reference demonstration that can be read; a VLM backend when models are enabled and
 the server answers its health check (``llm``); the template feedback writer unless an
-LLM is available. Reference episodes are read once and cached.
+LLM is available. Reference episodes are read once and cached; a task with a single
+reference leaves a note in ``notes`` (commands print them as warnings).
 """
 
 from __future__ import annotations
@@ -59,7 +60,7 @@ class Session:
 
     def references(self, task: Task) -> list[Episode]:
         """The task's reference episodes, read once; unreadable ones are noted."""
-        from dqaf_tui.sources.detect import discover
+        from dqaf_tui.sources.detect import discover_one
 
         out = []
         if task.reference is None:
@@ -67,9 +68,8 @@ class Session:
         for p in task.reference.all_episodes:
             if p not in self._references:
                 try:
-                    handles = discover(p, robot_hint=task.robot)
-                    self._references[p] = handles[0].load()
-                except (DqafError, IndexError) as e:
+                    self._references[p] = discover_one(p, robot_hint=task.robot).load()
+                except DqafError as e:
                     self._note(f"reference {p} cannot be read ({e}): no kinematic progress")
                     continue
             out.append(self._references[p])
@@ -87,6 +87,9 @@ class Session:
         kinematic = KinematicProgress(refs, task) if refs else None
         if task.reference is None:
             notes.append("the task names no reference demonstration: no semantic trace")
+        elif len(refs) == 1:
+            self._note(f"task {task.name!r} has only one reference demonstration: progress "
+                       f"is steadier with 3-5 ('dqaf-tui calibrate' picks them)")
         backends = Backends(semantic=kinematic, kinematic=None, notes=notes)
         if self.models.enabled:
             from dqaf_tui.llm.selection import select_model_backends

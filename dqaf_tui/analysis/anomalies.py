@@ -17,6 +17,14 @@ From the trace rows ``(t_k, p_k, i_k)`` (time, progress 0..100, subtask 1..L):
   beyond (past data only for the start). Flagged when the estimate reaches
   ``stall_seconds``; ``value`` = seconds stalled. A virtual row ``(0 s, 0, 1)`` precedes
   the trace, so an idle start counts.
+  With the telemetry's view of the motion (:class:`Motion`), the stall is judged
+  inside the active part only (standing still before the first and after the last
+  deliberate motion is an idle end, not a stall): its window is clipped to the active
+  part and must still last ``stall_seconds``. And a stall read from a kinematic trace
+  alone must be one of the arms: they were still for at least ``stall_still_share``
+  (half) of it. Flat kinematic progress while the arms keep moving is the alignment
+  losing the reference (the pose-distance flag ``z_t`` says so), not a stall: on real
+  takes at 0.8x the experts' pace it flagged 5-7 s "stalls" of arms in full motion.
 - ``incomplete``: the last update is not ``subtask >= L and progress >=
   complete_progress`` (the same rule as ``score.plan_completed``); window from the last
   progress gain to the end; ``value`` = final progress.
@@ -35,6 +43,8 @@ import itertools
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+import numpy as np
+
 from dqaf_tui.analysis.score import PLAN_COMPLETE_PROGRESS
 from dqaf_tui.report import Evidence, SemanticUpdate
 
@@ -49,8 +59,26 @@ class AnomalyRules:
     drop_updates: int = 2
     backtrack_min_drop: float = 2.0
     stall_seconds: float = 5.0
+    stall_still_share: float = 0.5
     flat_points: float = 2.0
     complete_progress: float = PLAN_COMPLETE_PROGRESS
+
+
+@dataclass(frozen=True)
+class Motion:
+    """The arms' motion as telemetry saw it: ``t`` (N,) seconds from the first sample,
+    ``still`` (N,) bool per sample, and the active part ``[active_start, active_end]``
+    (s) from the first to the last deliberate motion."""
+
+    t: np.ndarray
+    still: np.ndarray
+    active_start: float
+    active_end: float
+
+    def still_share(self, a: float, b: float) -> float:
+        """Share of the samples in ``[a, b)`` that are still (0 for an empty span)."""
+        i, j = np.searchsorted(self.t, [a, b])
+        return float(self.still[i:j].mean()) if j > i else 0.0
 
 
 def _item(metric: str, trace: Sequence[SemanticUpdate], a: float, b: float, value: float,
@@ -108,7 +136,7 @@ def _finished(u: SemanticUpdate, plan_len: int, r: AnomalyRules) -> bool:
 
 
 def _stalls(tr: Sequence[SemanticUpdate], plan_len: int, r: AnomalyRules,
-            dur: float) -> list[Evidence]:
+            dur: float, motion: Motion | None = None) -> list[Evidence]:
     rows = list(tr)
     if rows[0].t > EPS:
         rows.insert(0, SemanticUpdate(t=0.0, progress=0.0, subtask=1, completion=0.0,
@@ -137,6 +165,12 @@ def _stalls(tr: Sequence[SemanticUpdate], plan_len: int, r: AnomalyRules,
             b += 1
         start = t[k] - still(k - 1, k - 2)
         end = t[b + 1] + still(b + 1, b + 2)
+        if motion is not None:
+            start, end = max(start, motion.active_start), min(end, motion.active_end)
+            kinematic = all(u.source == "kinematic" for u in rows[k:b + 2])
+            if kinematic and motion.still_share(start, end) < r.stall_still_share:
+                k = b + 1
+                continue
         if end - start >= r.stall_seconds - EPS:
             out.append(_item("stall", rows, start, end, end - start, r.stall_seconds,
                              rows[k].subtask, f"no progress for {end - start:.1f} s at "
@@ -204,11 +238,13 @@ def _fold_drops(drops: list[Evidence], backs: list[Evidence]) -> tuple[list[Evid
 
 
 def trace_anomalies(trace: list[SemanticUpdate], plan_len: int, duration: float,
-                    rules: AnomalyRules | None = None) -> list[Evidence]:
+                    rules: AnomalyRules | None = None, motion: Motion | None = None
+                    ) -> list[Evidence]:
     """Semantic evidence items from a trace (module docstring); [] for an empty trace.
 
     ``trace`` in time order; ``plan_len`` the plan's length (0: no plan, the subtask
-    condition of completion is then dropped); ``duration`` the episode's, in seconds.
+    condition of completion is then dropped); ``duration`` the episode's, in seconds;
+    ``motion`` the telemetry's view of the arms (None: the trace alone is judged).
     """
     if not trace:
         return []
@@ -219,7 +255,7 @@ def trace_anomalies(trace: list[SemanticUpdate], plan_len: int, duration: float,
     gap = steps[len(steps) // 2] + EPS if steps else EPS
     backs = _merge(_backtracking(tr, r, duration), gap)
     drops, backs = _fold_drops(_merge(_drops(tr, r, duration), gap), backs)
-    items = _merge(backs, gap) + drops + _merge(_stalls(tr, plan_len, r, duration), gap) + \
+    items = _merge(backs, gap) + drops + _merge(_stalls(tr, plan_len, r, duration, motion), gap) + \
         _incomplete(tr, plan_len, r, duration)
     items.sort(key=lambda e: (e.t_start, e.metric, e.t_end))
     return [e.model_copy(update={"id": f"S{k}"}) for k, e in enumerate(items, start=1)]

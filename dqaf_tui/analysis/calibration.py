@@ -141,19 +141,48 @@ def relative_ids(paths: Sequence[Path], task_file: Path) -> list[str]:
     return out
 
 
+def write_references(task_file: Path, primary: str | None, others: Sequence[str]) -> None:
+    """Set the task file's ``[reference]``: ``episode = primary`` when given (the file
+    names none yet), ``episodes = others``; everything else is kept. Atomic."""
+    doc = _parse(task_file)
+    if "reference" not in doc:
+        doc.add("reference", tomlkit.table())
+    ref = doc["reference"]
+    if primary is not None:
+        ref["episode"] = primary
+    arr = tomlkit.array()
+    arr.extend(others)
+    ref["episodes"] = arr
+    _replace(task_file, doc)
+
+
+def _parse(task_file: Path) -> tomlkit.TOMLDocument:
+    try:
+        return tomlkit.parse(task_file.read_text(encoding="utf-8"))
+    except (OSError, tomlkit.exceptions.TOMLKitError) as e:
+        raise TaskFileError(task_file, f"cannot be updated ({e})") from None
+
+
+def _replace(task_file: Path, doc: tomlkit.TOMLDocument) -> None:
+    tmp = task_file.with_name(task_file.name + ".tmp")
+    tmp.write_text(tomlkit.dumps(doc), encoding="utf-8")
+    os.replace(tmp, task_file)
+
+
 def write_thresholds(task_file: Path, thresholds: Thresholds) -> None:
     """Replace the ``[thresholds]`` table of the task file, keeping everything else
     (comments and formatting included). The file is replaced atomically."""
-    try:
-        doc = tomlkit.parse(task_file.read_text(encoding="utf-8"))
-    except (OSError, tomlkit.exceptions.TOMLKitError) as e:
-        raise TaskFileError(task_file, f"cannot be updated ({e})") from None
+    doc = _parse(task_file)
     data = thresholds.model_dump(exclude_none=True)
     table = tomlkit.table()
     for key in ("source", "percentile", "experts", "n_experts", "version", "segment_seconds",
-                "static_min_run_s", "floored"):
+                "static_min_run_s"):
         if key in data:
             table.add(key, data[key])
+    if data.get("floored"):
+        floored = tomlkit.array()
+        floored.extend(data["floored"])
+        table.add("floored", floored.multiline(True))
     for level in ("episode", "segment"):
         sub = tomlkit.table()
         for metric, vals in data[level].items():
@@ -164,6 +193,4 @@ def write_thresholds(task_file: Path, thresholds: Thresholds) -> None:
     if "thresholds" in doc:
         del doc["thresholds"]
     doc.add("thresholds", table)
-    tmp = task_file.with_name(task_file.name + ".tmp")
-    tmp.write_text(tomlkit.dumps(doc), encoding="utf-8")
-    os.replace(tmp, task_file)
+    _replace(task_file, doc)

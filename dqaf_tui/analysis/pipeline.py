@@ -24,7 +24,7 @@ from typing import TypeVar
 from dqaf_tui import __version__
 from dqaf_tui.analysis import evidence as ev
 from dqaf_tui.analysis import score as sc
-from dqaf_tui.analysis.anomalies import trace_anomalies
+from dqaf_tui.analysis.anomalies import Motion, trace_anomalies
 from dqaf_tui.analysis.backends import FeedbackWriter, SemanticBackend, update_times
 from dqaf_tui.analysis.completion import settle
 from dqaf_tui.analysis.feedback import TemplateFeedback
@@ -111,6 +111,18 @@ def _end_state(backends: Backends, episode: Episode) -> EndState | None:
     return None
 
 
+def _motion(meas: TelemetryMeasurement) -> Motion | None:
+    """The arms' motion as the static fraction saw it (None when it is undefined)."""
+    ev_static = meas.values.evidence["static_fraction"]
+    sc = ev_static.scalars
+    if not sc.get("defined"):
+        return None
+    inp = meas.inp
+    return Motion(t=inp.t, still=ev_static.arrays["still"],
+                  active_start=float(inp.t[int(sc["active_start"])]) if inp.n else 0.0,
+                  active_end=inp.duration(0, int(sc["active_stop"])))
+
+
 def _trim(meas: TelemetryMeasurement) -> Trim | None:
     """The idle ends found by the static fraction (None when it is undefined)."""
     sc = meas.values.evidence["static_fraction"].scalars
@@ -171,7 +183,9 @@ def assess(episode: Episode, task: Task, backends: Backends | None = None,
     if trace:
         trace, settled = settle(trace, len(plan), _end_state(backends, episode))
         notes += [f"completion: {settled}"] if settled else []
-    sem_items = trace_anomalies(trace, len(plan), episode.duration) if trace else []
+    motion = _motion(meas)
+    sem_items = trace_anomalies(trace, len(plan), episode.duration, motion=motion) \
+        if trace else []
     trim = _trim(meas)
     idle = ev.idle_ends(trim, episode.duration) if trim is not None else []
 

@@ -2,7 +2,7 @@
 
 One reference makes progress brittle: an operator whose path or pace differs from that
 one demonstration is misread. With ``N`` experts, ``calibrate`` keeps ``K`` (default 3)
-representative ones, the medoids of the experts under the alignment distance:
+representative ones (``calibrate --references``), the medoids of the experts under the alignment distance:
 
     d(a, b) = (m(a -> b) + m(b -> a)) / 2,
     m(a -> b) = mean over the rows n of a of C[n, p(n)]
@@ -27,8 +27,6 @@ from dqaf_tui.analysis import alignment as al
 from dqaf_tui.analysis.progress import KinematicProgress
 from dqaf_tui.episode import Episode
 from dqaf_tui.task import Task
-
-DEFAULT_REFERENCES = 3
 
 
 def _mean_path_cost(a: np.ndarray, b: np.ndarray) -> float:
@@ -65,8 +63,7 @@ def medoids(d: np.ndarray, k: int, first: int | None = None) -> list[int]:
     return chosen
 
 
-def choose(episodes: Sequence[Episode], k: int = DEFAULT_REFERENCES,
-           first: int | None = None) -> list[Episode]:
+def choose(episodes: Sequence[Episode], k: int, first: int | None = None) -> list[Episode]:
     """The ``k`` medoid episodes, the most typical (or ``first``) first."""
     eps = [e for e in episodes if e.n_frames > 1]
     if len(eps) <= 1:

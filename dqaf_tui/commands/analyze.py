@@ -207,10 +207,12 @@ def _parallel(session: Session, handles: Sequence[Any], jobs: int
     return collect()
 
 
-def assess_all(args: argparse.Namespace) -> Iterator[Assessment | ReadFailure]:
+def assess_all(args: argparse.Namespace, session: Session | None = None
+               ) -> Iterator[Assessment | ReadFailure]:
     """Assess every episode under the given paths; the results come in input order.
-    With several jobs the workers are started before this returns."""
-    session = session_from_args(args)
+    With several jobs the workers are started before this returns. The session (made
+    from ``args`` when not given) collects the notes to warn about."""
+    session = session or session_from_args(args)
     handles = list(discover_all(args.paths, session, getattr(args, "episodes", None)))
     jobs = _worker_count(getattr(args, "jobs", 1), session, len(handles))
     # Everything alive now (modules, the task, the handles) lives until the end: the
@@ -231,7 +233,8 @@ def run(args: argparse.Namespace) -> int:
     results: list[Assessment | ReadFailure] = []
     written: set[str] = set()
     failures = 0
-    assessed = assess_all(args)  # before the progress line: workers fork without its thread
+    session = session_from_args(args)
+    assessed = assess_all(args, session)  # before the progress line: workers fork without it
     with ProgressReporter(enabled=sys.stderr.isatty()) as progress:
         for res in assessed:
             results.append(res)
@@ -249,6 +252,8 @@ def run(args: argparse.Namespace) -> int:
                 written.add(name)
                 (args.out / f"{name}.json").write_bytes(
                     orjson.dumps(res.model_dump(mode="json"), option=orjson.OPT_INDENT_2))
+    for note in session.notes:
+        print(f"warning: {note}", file=sys.stderr)
     if not args.json:
         print_summary(results)
     return 1 if failures else 0

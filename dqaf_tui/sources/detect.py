@@ -175,3 +175,21 @@ def _walk(folder: Path, robot_hint: str | None, topics: McapTopics | None,
             found.append(_mcap(Path(entry.path), robot_hint, topics))
         elif is_dir:
             _walk(Path(entry.path), robot_hint, topics, found, seen)
+
+
+def discover_one(ref: Path | str, robot_hint: str | None = None) -> EpisodeHandle:
+    """The one episode a reference names: a path (its first episode), or
+    ``<dataset>#<episode id>`` for one episode of a LeRobot dataset (as ``calibrate``
+    writes expert and reference ids). Raises what :func:`discover` raises, or
+    :class:`EpisodeReadError` when the named episode is not there."""
+    path = Path(ref)
+    base, sep, ident = str(path).rpartition("#")
+    if sep and not path.exists() and Path(base).exists():
+        for h in discover(Path(base), robot_hint=robot_hint):
+            if h.id == ident:
+                return h
+        raise EpisodeReadError(Path(base), f"has no episode {ident!r}")
+    handles = discover(path, robot_hint=robot_hint)
+    if not handles:
+        raise EpisodeReadError(path, "holds no episode")
+    return handles[0]
