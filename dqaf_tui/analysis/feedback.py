@@ -15,9 +15,14 @@ The deterministic writer, also the fallback for invalid model-written items. Con
   metric *and* the kind of step (reach, grasp, carry, place, release: from its verb),
   naming the step's or task's object (``the can``), plus the coaching sentence sharing
   most words with the metric's keywords (then the step's; each sentence quoted once).
-- Positive summary: when the evidence list is empty, exactly one item with
+- Idle ends (status ``info``: ``idle_lead_in``, ``idle_lead_out``) are no problem and
+  give no item, except a lead-out of ``LONG_LEAD_OUT_S`` (3 s) or more: one minor
+  coaching line after the rest ("stop the recording when the arm is back at rest"),
+  never a redo.
+- Positive summary: when the evidence holds nothing but idle ends, the first item has
   ``evidence == []``, severity ``minor``, subtask ``None`` and the whole episode as its
-  window. It is the only item allowed to cite nothing (``feedback_validation``).
+  window (it names the trim when there is one); a long lead-out's line may follow. It
+  is the only item allowed to cite nothing (``feedback_validation``).
 """
 
 from __future__ import annotations
@@ -30,6 +35,7 @@ from dqaf_tui.report import Assessment, Evidence, FeedbackItem, FeedbackWhere
 from dqaf_tui.task import Task
 
 MAX_ITEMS = 5
+LONG_LEAD_OUT_S = 3.0
 _BODY = {"arm", "arms", "hand", "hands", "gripper", "fingers", "finger", "wrist", "elbow",
          "robot", "table", "surface", "floor", "ground", "shelf", "it"}
 _STOP = ("with|on|in|to|from|into|onto|at|and|using|by|back|down|up|off|over|under|for|"
@@ -50,6 +56,7 @@ _KEYWORDS = {k: set(v.split()) for k, v in {
     "progress_drop": "back redo restart again retry path",
     "stall": "pause stop hesitate stuck keep moving",
     "incomplete": "finish complete end all last",
+    "idle_lead_out": "stop recording rest end before",
 }.items()}
 
 
@@ -222,6 +229,13 @@ def _incomplete(c: _Ctx) -> tuple[str, str]:
     return what + ".", change
 
 
+def _lead_out(c: _Ctx) -> tuple[str, str]:
+    what = (f"After the task the arms held still for {_num(c.e.value)} s before the "
+            "recording stopped.")
+    return what, ("Stop the recording once the arm is back at rest; the idle end can be "
+                  "trimmed for training.")
+
+
 def _generic(c: _Ctx) -> tuple[str, str]:
     what = (f"{c.when}{c.during} {c.e.metric.replace('_', ' ')} was "
             f"{_num(c.e.value, 3)}{c.vs(_num(c.e.threshold, 3))}.")
@@ -231,12 +245,15 @@ def _generic(c: _Ctx) -> tuple[str, str]:
 _WRITERS: dict[str, Callable[[_Ctx], tuple[str, str]]] = {
     "action_saturation": _saturation, "ldlj": _ldlj, "gripper_chatter": _chatter,
     "static_fraction": _static, "stall": _stall, "incomplete": _incomplete,
+    "idle_lead_out": _lead_out,
 }
 
 
 def tier(e: Evidence) -> int:
     """Priority tier: 0 incomplete, 1 other semantic anomalies, 2 major exceedances,
-    3 minor exceedances, 4 near-threshold risks."""
+    3 minor exceedances, 4 near-threshold risks, 5 idle ends (``info``)."""
+    if e.status == "info":
+        return 5
     if e.status == "near":
         return 4
     if e.kind == "semantic":
@@ -260,9 +277,12 @@ class TemplateFeedback:
 
     def write(self, assessment: Assessment, task: Task) -> list[FeedbackItem]:
         used: set[str] = set()  # coaching sentences already quoted
-        groups = self.groups(assessment.evidence)[:self.max_items]
-        return [self.item(g, assessment, task, used) for g in groups] or \
-            [self.summary(assessment, task)]
+        groups = self.groups(assessment.evidence)
+        coaching = [[e] for e in assessment.evidence if e.metric == "idle_lead_out"
+                    and (e.value or 0.0) >= LONG_LEAD_OUT_S]
+        items = [self.item(g, assessment, task, used)
+                 for g in (groups + coaching)[:self.max_items]]
+        return items if groups else [self.summary(assessment, task), *items]
 
     @staticmethod
     def groups(evidence: Sequence[Evidence]) -> list[list[Evidence]]:
@@ -305,10 +325,14 @@ class TemplateFeedback:
 
     @staticmethod
     def summary(a: Assessment, task: Task) -> FeedbackItem:
-        """The positive summary (no evidence at all)."""
+        """The positive summary (no evidence but idle ends)."""
         done = " and the plan was completed" if a.plan_completed else ""
         what = (f"No problems found: every metric stayed within its threshold{done} "
                 f"({a.episode.duration_s:.1f} s, quality {a.quality.score:.1f} of 10).")
+        trim = a.trim
+        if trim is not None and (trim.cut_start_s > 0 or trim.cut_end_s > 0):
+            what += (f" For training, {trim.cut_start_s:.1f} s of idle lead-in and "
+                     f"{trim.cut_end_s:.1f} s of lead-out can be trimmed.")
         change = "Nothing to change: keep this pace and technique."
         if task.coaching.strip():
             change += " " + _sentences(task.coaching)[0]

@@ -6,14 +6,15 @@ evidence and feedback"):
 - ``what`` and ``change`` are non-empty;
 - every cited evidence id exists in ``assessment.evidence``, and the item cites at least
   one, unless it is the positive summary: an item citing nothing is allowed only when
-  the assessment has no evidence at all;
+  the assessment has no evidence but idle ends (status ``info``);
 - its window is ordered (``t_start <= t_end``), finite and inside ``[0, duration]`` within
   ``tolerance`` seconds, and, when it cites evidence, overlaps the cited evidence windows
   (within ``overlap_slack`` seconds: an item about 30 s citing an event at 10 s is wrong);
 - its subtask is ``None`` or in ``1..len(plan)`` (only ``None`` when the plan is empty).
 
 The list is valid when each item is and there are at most ``max_items`` items and no
-more items than the evidence supports (``max(1, len(evidence))``).
+more items than the evidence supports (:func:`item_limit`: one per evidence item, plus
+the summary when only idle ends were found).
 
 :func:`repair_feedback` keeps the valid items and replaces each invalid one by the
 fallback writer's item for the same evidence (the first unused fallback item citing one
@@ -36,6 +37,15 @@ TOLERANCE_S = 0.1
 OVERLAP_SLACK_S = 1.0
 
 
+
+def item_limit(assessment: Assessment, max_items: int) -> int:
+    """Most items the evidence supports: one per item, one more for the positive
+    summary when every item is an idle end (``info``), at least 1, at most
+    ``max_items``."""
+    ev = assessment.evidence
+    summary = 1 if all(e.status == "info" for e in ev) else 0
+    return min(max_items, max(1, len(ev) + summary if ev else 1))
+
 def item_problems(item: FeedbackItem, assessment: Assessment, index: int = 1,
                   tolerance: float = TOLERANCE_S,
                   overlap_slack: float = OVERLAP_SLACK_S) -> list[str]:
@@ -49,7 +59,7 @@ def item_problems(item: FeedbackItem, assessment: Assessment, index: int = 1,
     known = assessment.evidence_by_id()
     unknown = [i for i in item.evidence if i not in known]
     out += [f"{name} cites unknown evidence id {i!r}" for i in unknown]
-    if not item.evidence and assessment.evidence:
+    if not item.evidence and any(e.status != "info" for e in assessment.evidence):
         out.append(f"{name} cites no evidence (only a summary of an episode without "
                    "evidence may)")
     w, dur = item.where, assessment.episode.duration_s
@@ -80,7 +90,7 @@ def validate_feedback(items: Sequence[FeedbackItem], assessment: Assessment,
     out: list[str] = []
     if not items:
         out.append("no feedback items")
-    limit = min(max_items, max(1, len(assessment.evidence)))
+    limit = item_limit(assessment, max_items)
     if len(items) > limit:
         out.append(f"{len(items)} items, at most {limit} allowed "
                    f"({len(assessment.evidence)} evidence items, cap {max_items})")
@@ -123,6 +133,6 @@ def repair_feedback(items: Sequence[FeedbackItem], assessment: Assessment,
             spare.remove(pick)
             if not pick.evidence or not set(pick.evidence) <= covered:
                 take(pick)
-    limit = min(max_items, max(1, len(assessment.evidence)))
+    limit = item_limit(assessment, max_items)
     out = out[:limit]
     return out or list(fallback.write(assessment, task or _minimal_task(assessment)))[:limit]

@@ -15,10 +15,13 @@ def score_style(score: float) -> str:
 
 
 def worst_evidence(a: Assessment) -> str:
-    if not a.evidence:
+    """The worst item (exceed before near, major before minor, then earliest); idle
+    ends (``info``) are no problem and never the worst."""
+    judged = [e for e in a.evidence if e.status != "info"]
+    if not judged:
         return ""
-    e = min(a.evidence, key=lambda x: (x.status != "exceed", SEVERITY_ORDER[x.severity],
-                                       x.t_start))
+    e = min(judged, key=lambda x: (x.status != "exceed", SEVERITY_ORDER[x.severity],
+                                   x.t_start))
     return f"{e.id} {e.metric} {e.status} {e.t_start:.1f}-{e.t_end:.1f}s"
 
 

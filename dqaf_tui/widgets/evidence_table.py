@@ -1,6 +1,7 @@
 """The evidence table: one row per evidence item, worst first; the cursor selects one.
 
-The status reads ``exceed major`` for a major item, ``exceed`` or ``near`` otherwise.
+The status reads ``exceed major`` for a major item, ``exceed``, ``near`` or ``info``
+(an idle lead-in or lead-out, with its duration) otherwise; ``info`` rows come last.
 
 Moving the cursor (keys, mouse click) posts :class:`EvidenceTable.Selected` with the
 item, so the screen can show its detail and tint its time window on the trace.
@@ -38,13 +39,15 @@ from dqaf_tui.widgets.timeline import STATUS_STYLES
 MAX_ROWS = 8
 COLUMNS = ("id", "metric", "status", "value / θ", "window", "sub")
 CELL_PADDING = 1
-_ORDER = {"exceed": 0, "near": 1, "ok": 2}
+_ORDER = {"exceed": 0, "near": 1, "ok": 2, "info": 3}
 _SEVERITY = {"major": 0, "minor": 1}
 
 
 def _value(e: Evidence) -> str:
     if e.value is None:
         return ""
+    if e.status == "info":
+        return f"{e.value:.1f} s"
     if e.threshold is None:
         return f"{e.value:.3g}"
     return f"{e.value:.3g} > {e.threshold:.3g}" if e.value > e.threshold \

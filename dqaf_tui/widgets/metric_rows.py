@@ -18,7 +18,8 @@ from dqaf_tui.widgets.strips import LineCache
 from dqaf_tui.widgets.timeline import STATUS_STYLES, column_of, gutter, plot_width, runs
 
 SHORT_NAMES = {"action_saturation": "saturation", "ldlj": "jerk ldlj",
-               "gripper_chatter": "chatter", "static_fraction": "static"}
+               "gripper_chatter": "chatter", "static_fraction": "pauses",
+               "idle_lead_in": "lead-in", "idle_lead_out": "lead-out"}
 _BLOCKS = "▁▂▃▄▅▆▇█"
 _RANK = {"ok": 0, "near": 1, "exceed": 2}
 

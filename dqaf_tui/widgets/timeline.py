@@ -12,8 +12,8 @@ from rich.text import Text
 GUTTER = 22
 """Label columns left of every time axis."""
 
-STATUS_STYLES = {"ok": "green", "near": "yellow", "exceed": "bold red"}
-"""Colour of a segment / evidence status."""
+STATUS_STYLES = {"ok": "green", "near": "yellow", "exceed": "bold red", "info": "cyan"}
+"""Colour of a segment / evidence status (``info``: an idle end, for curation)."""
 
 
 def plot_width(total: int) -> int:
