@@ -65,9 +65,10 @@ def main() -> int:
             if missed or wrong or extra:
                 majors = ", ".join(f"{e.metric}@{e.t_start:.1f}-{e.t_end:.1f}"
                                    for e in o.majors)
+                trace = o.report.semantic_trace
+                final = f"{trace[-1].progress:.0f}" if trace else "-"
                 print(f"  {o.case.label:<34}{o.case.kind:<16}{o.report.verdict:<5} "
-                      f"missed={missed} major=[{majors}] "
-                      f"final={o.report.semantic_trace[-1].progress if o.report.semantic_trace else None}")
+                      f"missed={missed} major=[{majors}] final progress {final}")
     return 0
 
 

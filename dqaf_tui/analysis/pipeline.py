@@ -7,7 +7,8 @@ Order of work (``method.md``):
 2. per-segment statuses against the segment thresholds, runs and the R3 rule;
 3. the semantic trace from the semantic backend at update times (when one is set),
    refined at the end by the final pose (``completion.settle``);
-4. trace-derived anomalies (backtracking, progress drops, stalls, incomplete plan);
+4. trace-derived anomalies (backtracking, progress drops, stalls, incomplete plan),
+   fused with the retraces found in the arm trajectory itself (``regressions``);
 5. evidence: telemetry runs and anomalies aligned to the nearest update, numbered;
 6. subscores, telemetry-only and joint score, error counts, verdict;
 7. feedback from the feedback writer, validated;
@@ -30,6 +31,8 @@ from dqaf_tui.analysis.completion import settle
 from dqaf_tui.analysis.feedback import TemplateFeedback
 from dqaf_tui.analysis.metrics import METRICS
 from dqaf_tui.analysis.progress import EndState
+from dqaf_tui.analysis.regressions import fuse as fuse_regressions
+from dqaf_tui.analysis.retrace import Retrace, find_retraces
 from dqaf_tui.analysis.segments import runs, statuses
 from dqaf_tui.analysis.telemetry import TelemetryMeasurement, measure, with_usable_rate
 from dqaf_tui.analysis.thresholds import ResolvedThresholds, resolve
@@ -111,6 +114,14 @@ def _end_state(backends: Backends, episode: Episode) -> EndState | None:
     return None
 
 
+def _retraces(meas: TelemetryMeasurement) -> list[Retrace]:
+    """Retraces in the arm command (``retrace.find_retraces``)."""
+    inp = meas.inp
+    if inp.n < 2 or inp.arm_cmd.shape[1] == 0:
+        return []
+    return find_retraces(inp.t, inp.arm_cmd)
+
+
 def _motion(meas: TelemetryMeasurement) -> Motion | None:
     """The arms' motion as the static fraction saw it (None when it is undefined)."""
     ev_static = meas.values.evidence["static_fraction"]
@@ -186,6 +197,8 @@ def assess(episode: Episode, task: Task, backends: Backends | None = None,
     motion = _motion(meas)
     sem_items = trace_anomalies(trace, len(plan), episode.duration, motion=motion) \
         if trace else []
+    retraces = _timed(timings, "retrace", lambda: _retraces(meas))
+    sem_items = fuse_regressions(sem_items, retraces)
     trim = _trim(meas)
     idle = ev.idle_ends(trim, episode.duration) if trim is not None else []
 

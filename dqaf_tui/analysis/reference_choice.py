@@ -1,8 +1,9 @@
 """Which expert episodes serve as references for kinematic progress (``calibrate``).
 
 One reference makes progress brittle: an operator whose path or pace differs from that
-one demonstration is misread. With ``N`` experts, ``calibrate`` keeps ``K`` (default 3)
-representative ones (``calibrate --references``), the medoids of the experts under the alignment distance:
+one demonstration is misread. With ``N`` experts, ``calibrate`` keeps ``K`` (default 3,
+``--references``) representative ones, the medoids of the experts under the alignment
+distance:
 
     d(a, b) = (m(a -> b) + m(b -> a)) / 2,
     m(a -> b) = mean over the rows n of a of C[n, p(n)]
