@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 from fixtures_writers import synthetic_episode, write_lerobot
 
@@ -178,3 +179,65 @@ def test_lerobot_experts_are_named_per_episode(tmp_path: Path, capsys) -> None:
     th = load_task(task).thresholds
     assert th is not None
     assert th.experts == [f"ds#episode_{i:06d}" for i in range(3)]
+
+
+def test_chooses_representative_references_when_the_task_lists_none(
+        experts: Path, task_file: Path, capsys) -> None:
+    code, _, err = run(capsys, experts, "--task", task_file)
+    assert code == 0 and "references written to" in err
+    ref = load_task(task_file).reference
+    assert ref is not None and ref.episode is not None and len(ref.episodes) == 2
+    chosen = [ref.episode, *ref.episodes]
+    assert len(set(chosen)) == 3
+    assert all(p.resolve().parent == experts.resolve() and p.is_dir() for p in chosen)
+    # the most typical one comes first: the least total distance to the others
+    from dqaf_tui.analysis.reference_choice import distances
+    from dqaf_tui.sources.detect import discover
+
+    eps = [h.load() for h in discover(experts)]
+    d = distances(eps)
+    assert ref.episode.name == eps[int(np.argmin(d.sum(axis=1)))].id
+    # and the assessments then use three references without a warning
+    first = sorted(experts.iterdir())[0]
+    code, _, err = capsys_analyze(capsys, first, task_file)
+    assert code == 0 and "only one reference" not in err
+
+
+def test_keeps_references_the_task_lists(experts: Path, task_file: Path, capsys) -> None:
+    names = sorted(p.name for p in experts.iterdir())
+    task_file.write_text(TASK_TEXT + f'\n[reference]\nepisode = "{experts / names[0]}"\n'
+                         f'episodes = ["{experts / names[5]}"]\n', encoding="utf-8")
+    code, _, err = run(capsys, experts, "--task", task_file)
+    assert code == 0 and "unchanged" in err
+    ref = load_task(task_file).reference
+    assert [p.name for p in [ref.episode, *ref.episodes]] == [names[0], names[5]]
+
+
+def test_the_captioned_reference_stays_first(experts: Path, task_file: Path, capsys) -> None:
+    names = sorted(p.name for p in experts.iterdir())
+    task_file.write_text(TASK_TEXT + f'\n[reference]\nepisode = "{experts / names[3]}"\n',
+                         encoding="utf-8")
+    assert run(capsys, experts, "--task", task_file, "--references", "4")[0] == 0
+    ref = load_task(task_file).reference
+    assert ref.episode.name == names[3]
+    assert len(ref.episodes) == 3 and names[3] not in {p.name for p in ref.episodes}
+
+
+def test_no_references_with_zero(experts: Path, task_file: Path, capsys) -> None:
+    assert run(capsys, experts, "--task", task_file, "--references", "0")[0] == 0
+    assert load_task(task_file).reference is None
+
+
+def test_says_which_thresholds_fell_back_to_their_floor(
+        experts: Path, task_file: Path, capsys) -> None:
+    _, _, err = run(capsys, experts, "--task", task_file)
+    th = load_task(task_file).thresholds
+    assert th.static_min_run_s is not None and th.static_min_run_s >= 1.0
+    assert th.floored and all(f.split(":")[0].count(".") == 1 for f in th.floored)
+    for f in th.floored:
+        assert f"floor used for {f.split(':')[0]}" in " ".join(err.split())
+    # and every assessment's report says so too
+    code, out, _ = capsys_analyze(capsys, sorted(experts.iterdir())[0], task_file)
+    assert code == 0
+    notes = json.loads(out)["thresholds"]["notes"]
+    assert any(n.startswith("floor used for static_fraction.segment") for n in notes)
