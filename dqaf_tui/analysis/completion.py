@@ -9,13 +9,16 @@ the highest progress the trace reached, first at update ``k``:
 
 - the last update already completes the plan (``score.plan_completed``): unchanged;
 - else, when the final pose matches a reference's final pose (``EndState.matches``,
-  from ``progress.KinematicProgress.end_state``) **and** ``P >= REACHED`` (80: the
-  task was carried at least into its last steps), the take is complete: every update
+  from ``progress.KinematicProgress.end_state``) **and** ``P >= REACHED`` (90, the
+  completion level of ``score.plan_completed``: the trace did complete the plan, and
+  only its reading of the way back to rest regressed), the take is complete: every update
   after ``k`` that lies below ``P`` takes ``k``'s reading (the arm coming back to rest
   is not a regression) and the last update reads the plan's last step at 100 %, its
   rationale saying why;
-- otherwise unchanged (a take cut at half never reached ``P >= 80``; one that reached
-  it and stopped elsewhere ends far from the references' final pose).
+- otherwise unchanged. The final pose alone cannot tell completion: a take cut at half
+  while carrying the object close to the table ends 0.3-0.6 from the references' final
+  pose, as clean takes do (0-0.8), and a causal trace may read 80 % there; with
+  ``REACHED = 80`` two of seven such cuts passed in one split of the real episodes.
 """
 
 from __future__ import annotations
@@ -27,7 +30,7 @@ from dqaf_tui.analysis.progress import EndState
 from dqaf_tui.analysis.score import plan_completed
 from dqaf_tui.report import SemanticUpdate
 
-REACHED = 80.0
+REACHED = 90.0
 
 
 def settle(trace: Sequence[SemanticUpdate], plan_len: int, end: EndState | None
