@@ -9,7 +9,9 @@ ends, slower, faster) and with defects injected. Prints which episodes calibrate
 which were judged, then per defect kind the recall (major evidence of the right kind
 in the right window), the share of clean takes without any major error, verdict
 precision and recall (a take should fail when incomplete or carrying four defects),
-and the time per assessment.
+and the time per assessment. ``--splits N`` then repeats the figures for N other
+choices of the 5 experts (the first five, the last five, then random ones): how much
+they depend on which takes calibrated.
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / "tests"))
 
+import numpy as np  # noqa: E402
 from accuracy_real import TELEMETRY_KINDS, cases, figures, judge, setting  # noqa: E402
 
 from dqaf_tui.sources.lerobot import read_lerobot_dataset  # noqa: E402
@@ -34,6 +37,8 @@ def main() -> int:
     ap.add_argument("--data", type=Path, default=DATA)
     ap.add_argument("--show-misses", action="store_true",
                     help="list the cases that were missed or falsely flagged")
+    ap.add_argument("--splits", type=int, default=0, metavar="N",
+                    help="also judge with N other sets of 5 experts")
     args = ap.parse_args()
     if not args.data.is_dir():
         print(f"no dataset at {args.data}", file=sys.stderr)
@@ -69,7 +74,25 @@ def main() -> int:
                 final = f"{trace[-1].progress:.0f}" if trace else "-"
                 print(f"  {o.case.label:<34}{o.case.kind:<16}{o.report.verdict:<5} "
                       f"missed={missed} major=[{majors}] final progress {final}")
+    if args.splits:
+        print(f"\n{'experts':<18}{'clean':>7}{'telem.':>8}{'retrace':>9}{'cut':>6}"
+              f"{'precision':>11}{'recall':>8}")
+        for idx in other_splits(len(episodes), args.splits):
+            fs = figures(judge(s := setting(episodes, idx), cases(s.judged)))
+            print(f"{','.join(map(str, idx)):<18}{fs.clean_without_major:>7.0%}"
+                  f"{fs.telemetry_recall:>8.0%}{fs.recall['retrace']:>9.0%}"
+                  f"{fs.recall['cut']:>6.0%}{fs.verdict_precision:>11.0%}"
+                  f"{fs.verdict_recall:>8.0%}")
     return 0
+
+
+def other_splits(n: int, count: int) -> list[list[int]]:
+    """The first five, the last five, then random sets of five (fixed seed)."""
+    rng = np.random.default_rng(5)
+    out = [list(range(5)), list(range(n - 5, n))]
+    while len(out) < count:
+        out.append(sorted(int(i) for i in rng.choice(n, 5, replace=False)))
+    return out[:count]
 
 
 if __name__ == "__main__":

@@ -124,9 +124,15 @@ class Setting:
     backends: Backends
 
 
-def setting(episodes: Sequence[Episode]) -> Setting:
-    """Calibrate on the smoothest experts, references chosen among them."""
-    experts, judged = split(episodes)
+def setting(episodes: Sequence[Episode], experts_at: Sequence[int] | None = None
+            ) -> Setting:
+    """Calibrate on the smoothest experts (or those at ``experts_at``), references
+    chosen among them."""
+    if experts_at is None:
+        experts, judged = split(episodes)
+    else:
+        experts = [e for i, e in enumerate(episodes) if i in set(experts_at)]
+        judged = [e for i, e in enumerate(episodes) if i not in set(experts_at)]
     th = calibrate_episodes(experts, [e.id for e in experts])
     refs = choose(experts, N_REFERENCES)
     task = Task(name="pick_bottle", description="Pick up the yellow bottle on the table.",
@@ -234,9 +240,10 @@ def defect_cases(ep: Episode) -> list[Case]:
 def compound(ep: Episode) -> Case:
     """Tremor, chatter, a pinned joint and a stall in one take (should fail)."""
     d = ep.duration
+    # placed so that each defect lies whole inside the shortest (9.7 s) episode
     steps: list[tuple[str, Callable[[Episode, float], Injected], float]] = [
-        ("saturation", pin_to_limit, 0.75), ("chatter", chatter, 0.5),
-        ("tremor", tremor, 0.12)]
+        ("saturation", pin_to_limit, 0.62), ("chatter", chatter, 0.45),
+        ("tremor", tremor, 0.1)]
     cur, windows = ep, []
     for kind, fn, frac in steps:
         inj = fn(cur, frac * d)
