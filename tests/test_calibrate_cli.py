@@ -241,3 +241,12 @@ def test_says_which_thresholds_fell_back_to_their_floor(
     assert code == 0
     notes = json.loads(out)["thresholds"]["notes"]
     assert any(n.startswith("floor used for static_fraction.segment") for n in notes)
+
+
+def test_analyze_warns_about_a_single_reference(experts: Path, task_file: Path,
+                                                capsys) -> None:
+    first = sorted(experts.iterdir())[0]
+    task_file.write_text(TASK_TEXT + f'\n[reference]\nepisode = "{first}"\n',
+                         encoding="utf-8")
+    code, _, err = capsys_analyze(capsys, sorted(experts.iterdir())[1], task_file)
+    assert code == 0 and "only one reference demonstration" in err
