@@ -214,3 +214,31 @@ def test_every_metric_is_finite_on_the_real_episodes(real_data_dir: Path) -> Non
         assert 0.05 < vals.episode["gripper_chatter"] < 0.35
         assert vals.evidence["gripper_chatter"].arrays["state_left_hand"].max() == 0
         assert vals.episode["static_fraction"] == 0.0
+
+
+def test_registration_checks_what_the_program_reads_from_a_metric() -> None:
+    from dataclasses import replace as dc_replace
+    from types import SimpleNamespace
+
+    from dqaf_tui.analysis.metrics import _checked, texts_of
+
+    good = METRICS["ldlj"]
+    fields = {k: getattr(good, k) for k in (
+        "name", "unit", "default_threshold", "threshold_floor", "spread_floor",
+        "median_margin", "texts", "weight")}
+    assert _checked(SimpleNamespace(**fields))      # a complete metric registers
+    for bad in ({"texts": dc_replace(good.texts, short="a label too long")},
+                {"texts": dc_replace(good.texts, alert="")},
+                {"weight": 0.0},
+                {"threshold_floor": {"episode": 1.0}},
+                {"unit": ""}):
+        with pytest.raises(ValueError):
+            _checked(SimpleNamespace(**{**fields, **bad}))
+    with pytest.raises(ValueError):
+        _checked(good, good)                          # names are unique
+    # every kind of evidence has its words, metric or not
+    for kind in (*METRICS, "backtracking", "stall", "incomplete", "idle_lead_out"):
+        t = texts_of(kind)
+        assert 0 < len(t.short) <= 10 and t.alert and t.keywords
+    assert texts_of("static_fraction").alert == "the arms stopped moving"
+    assert texts_of("some_new_kind").short == "some new k"

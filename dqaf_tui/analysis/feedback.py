@@ -31,6 +31,7 @@ import re
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
+from dqaf_tui.analysis.metrics import texts_of
 from dqaf_tui.report import Assessment, Evidence, FeedbackItem, FeedbackWhere
 from dqaf_tui.task import Task
 
@@ -47,17 +48,6 @@ _ACTIONS = (("release", ("release", "let go", "open the hand", "drop", "retract"
             ("grasp", ("grasp", "grab", "grip", "pick", "take", "close the hand", "hold")),
             ("carry", ("lift", "raise", "carry", "move", "transport", "bring", "pour")),
             ("reach", ("reach", "approach", "go to", "extend")))
-_KEYWORDS = {k: set(v.split()) for k, v in {
-    "action_saturation": "limit limits stretch stretched range closer posture extend reach",
-    "ldlj": "smooth smoothly steady slow slowly jerk jerky speed continuous gentle gently",
-    "gripper_chatter": "grip grasp close closed open hand fingers squeeze once",
-    "static_fraction": "pause stop hesitate still wait waiting idle",
-    "backtracking": "back redo restart again retry undo over",
-    "progress_drop": "back redo restart again retry path",
-    "stall": "pause stop hesitate stuck keep moving",
-    "incomplete": "finish complete end all last",
-    "idle_lead_out": "stop recording rest end before",
-}.items()}
 
 
 def action_of(step: str) -> str:
@@ -358,7 +348,7 @@ def _sentences(text: str) -> list[str]:
 def coaching_tip(coaching: str, metric: str, step: str, used: set[str]) -> str:
     """The unused coaching sentence sharing most words with the metric's keywords, ties
     broken by words of the step ("" when none shares a keyword); marks it used."""
-    keys = _KEYWORDS.get(metric, set())
+    keys = texts_of(metric).keywords
     steps = {w for w in re.findall(r"[a-z]+", step.lower()) if len(w) > 3}
     best, score = "", (0, 0)
     for s in _sentences(coaching):

@@ -22,11 +22,12 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
+from dqaf_tui.analysis.metrics import METRICS
 from dqaf_tui.analysis.thresholds import Level
 from dqaf_tui.report import SemanticUpdate
 
-DEFAULT_WEIGHTS = {"action_saturation": 1.0, "ldlj": 1.0, "gripper_chatter": 1.0,
-                   "static_fraction": 1.0, "semantic": 2.0}
+#: Each metric's weight (its ``weight``), and the semantic subscore's.
+DEFAULT_WEIGHTS = {**{name: m.weight for name, m in METRICS.items()}, "semantic": 2.0}
 MAX_MAJOR_FOR_PASS = 3
 PLAN_COMPLETE_PROGRESS = 90.0
 

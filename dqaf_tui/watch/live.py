@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 
 from dqaf_tui.analysis.anomalies import trace_anomalies
 from dqaf_tui.analysis.backends import SemanticBackend
-from dqaf_tui.analysis.metrics import METRICS
+from dqaf_tui.analysis.metrics import METRICS, texts_of
 from dqaf_tui.analysis.pipeline import Backends, Context, assess
 from dqaf_tui.analysis.segments import runs, statuses
 from dqaf_tui.analysis.telemetry import measure
@@ -32,16 +32,6 @@ from dqaf_tui.episode import Episode
 from dqaf_tui.events import Alert, Event, LiveUpdate
 from dqaf_tui.report import Assessment, SemanticUpdate
 from dqaf_tui.task import Task
-
-ALERT_WORDS = {
-    "static_fraction": "the arms stopped moving",
-    "gripper_chatter": "the hand is opening and closing repeatedly",
-    "action_saturation": "an arm is at its joint limits",
-    "ldlj": "the arm motion is jerky",
-    "backtracking": "progress went backwards",
-    "progress_drop": "progress went backwards",
-    "stall": "no progress for a while",
-}
 
 
 def _tkey(t: float) -> float:
@@ -142,7 +132,7 @@ class LiveAssessment:
                     continue
                 self._alerted.add((name, r.segments[0]))
                 w0, w1 = meas.windows[r.segments[0]], meas.windows[r.segments[-1]]
-                self.emit(Alert(self.key, metric=name, message=ALERT_WORDS.get(name, name),
+                self.emit(Alert(self.key, metric=name, message=texts_of(name).alert,
                                 t_start=round(w0.t_start, 2), t_end=round(w1.t_end, 2)))
 
     def _semantic_alerts(self, trace: list[SemanticUpdate], duration: float) -> None:
@@ -153,7 +143,7 @@ class LiveAssessment:
             if e.metric == "incomplete" or k in self._alerted:  # judged only at the end
                 continue
             self._alerted.add(k)
-            self.emit(Alert(self.key, metric=e.metric, message=ALERT_WORDS.get(e.metric, e.metric),
+            self.emit(Alert(self.key, metric=e.metric, message=texts_of(e.metric).alert,
                             t_start=e.t_start, t_end=e.t_end))
 
     def finish(self, episode: Episode) -> Assessment:

@@ -31,8 +31,8 @@ from textual.message import Message
 from textual.scroll_view import ScrollView
 from textual.strip import Strip
 
+from dqaf_tui.analysis.metrics import texts_of
 from dqaf_tui.report import Assessment, Evidence
-from dqaf_tui.widgets.metric_rows import SHORT_NAMES
 from dqaf_tui.widgets.strips import text_segments
 from dqaf_tui.widgets.timeline import STATUS_STYLES
 
@@ -72,7 +72,7 @@ def _meta(row: int, column: int, out_of_bounds: bool = False) -> Style:
 def evidence_cells(e: Evidence) -> tuple[Text, ...]:
     """The cells of ``e``'s row, in :data:`COLUMNS` order."""
     label = f"{e.status} major" if e.severity == "major" else e.status
-    return (Text(e.id), Text(SHORT_NAMES.get(e.metric, e.metric)),
+    return (Text(e.id), Text(texts_of(e.metric).short),
             Text(label, style=STATUS_STYLES[e.status]), Text(_value(e)),
             Text(f"{e.t_start:g}–{e.t_end:g}s"),
             Text("" if e.subtask is None else str(e.subtask)))

@@ -13,13 +13,11 @@ from rich.text import Text
 from textual.strip import Strip
 from textual.widget import Widget
 
+from dqaf_tui.analysis.metrics import texts_of
 from dqaf_tui.report import Assessment
 from dqaf_tui.widgets.strips import LineCache
 from dqaf_tui.widgets.timeline import STATUS_STYLES, column_of, gutter, plot_width, runs
 
-SHORT_NAMES = {"action_saturation": "saturation", "ldlj": "jerk ldlj",
-               "gripper_chatter": "chatter", "static_fraction": "pauses",
-               "idle_lead_in": "lead-in", "idle_lead_out": "lead-out"}
 _BLOCKS = "▁▂▃▄▅▆▇█"
 _RANK = {"ok": 0, "near": 1, "exceed": 2}
 
@@ -45,7 +43,7 @@ def metric_line(a: Assessment, name: str, width: int) -> Text:
     value = a.metrics.get(name)
     theta = a.thresholds.values.get(name)
     over = value is not None and theta is not None and value > theta
-    label = Text(f"{SHORT_NAMES.get(name, name)[:10]:<10}")
+    label = Text(f"{texts_of(name).short:<10}")
     label.append(f"{_num(value):>5}", style="bold red" if over else "bold")
     label.append(f"/{_num(theta)}", style="dim")
     line = gutter(label)

@@ -42,20 +42,83 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from dqaf_tui.analysis.metrics.chatter import Chatter
-from dqaf_tui.analysis.metrics.inputs import Metric, MetricConfig, MetricInput, StepEvidence
+from dqaf_tui.analysis.metrics.inputs import (
+    Metric,
+    MetricConfig,
+    MetricInput,
+    MetricTexts,
+    StepEvidence,
+)
 from dqaf_tui.analysis.metrics.saturation import Saturation
 from dqaf_tui.analysis.metrics.smoothness import Ldlj
 from dqaf_tui.analysis.metrics.static import StaticFraction
 
-__all__ = ["METRICS", "Metric", "MetricConfig", "MetricInput", "MetricValues",
-           "StepEvidence", "compute"]
+__all__ = ["EVIDENCE_TEXTS", "METRICS", "Metric", "MetricConfig", "MetricInput",
+           "MetricTexts", "MetricValues", "StepEvidence", "compute", "texts_of"]
 
 STILL_FOR_SMOOTHNESS = 0.8
 TREMOR_FACTOR = 5.0
 
-METRICS: dict[str, Metric] = {
-    m.name: m for m in (Saturation(), Ldlj(), Chatter(), StaticFraction())
+LEVELS = ("episode", "segment")
+SHORT_MAX = 10
+
+
+def _checked(*metrics: Metric) -> dict[str, Metric]:
+    """The registry, each metric checked for what the rest of the program reads from it:
+    a unique name and a unit, thresholds, floors and spreads for both levels (floors
+    positive, defaults at or above them), its texts (a short label of at most
+    ``SHORT_MAX`` characters, alert words, coaching keywords) and a positive weight.
+    A metric missing any of them fails at import, not on some later screen."""
+    out: dict[str, Metric] = {}
+    for m in metrics:
+        where = f"metric {getattr(m, 'name', m)!r}"
+        if not m.name or m.name in out or not m.unit:
+            raise ValueError(f"{where}: a unique name and a unit are required")
+        for table in (m.default_threshold, m.threshold_floor, m.spread_floor):
+            if set(table) != set(LEVELS):
+                raise ValueError(f"{where}: thresholds and floors for {LEVELS}")
+        if min(*m.threshold_floor.values(), *m.spread_floor.values()) <= 0 or any(
+                m.default_threshold[lv] < m.threshold_floor[lv] for lv in LEVELS):
+            raise ValueError(f"{where}: positive floors, defaults at or above them")
+        t = m.texts
+        if not (0 < len(t.short) <= SHORT_MAX and t.alert and t.keywords):
+            raise ValueError(f"{where}: texts need a short label (<= {SHORT_MAX}), alert "
+                             "words and coaching keywords")
+        if not m.weight > 0 or m.median_margin < 0:
+            raise ValueError(f"{where}: a positive weight and a median margin >= 0")
+        out[m.name] = m
+    return out
+
+
+METRICS: dict[str, Metric] = _checked(Saturation(), Ldlj(), Chatter(), StaticFraction())
+
+#: The words of the evidence kinds that are no telemetry metric: semantic anomalies
+#: (``anomalies``, ``regressions``) and the idle ends (``metrics.idle_ends``).
+EVIDENCE_TEXTS: dict[str, MetricTexts] = {
+    "backtracking": MetricTexts.of("backtrack", "progress went backwards",
+                                   "back redo restart again retry undo over"),
+    "progress_drop": MetricTexts.of("regress", "progress went backwards",
+                                    "back redo restart again retry path"),
+    "stall": MetricTexts.of("stall", "no progress for a while",
+                            "pause stop hesitate stuck keep moving"),
+    "incomplete": MetricTexts.of("incomplete", "the task is not finished",
+                                 "finish complete end all last"),
+    "idle_lead_in": MetricTexts.of("lead-in", "the arms wait before starting",
+                                   "start begin wait ready"),
+    "idle_lead_out": MetricTexts.of("lead-out", "the arms wait after the task",
+                                    "stop recording rest end before"),
 }
+
+
+def texts_of(kind: str) -> MetricTexts:
+    """The words of an evidence kind: a metric's own, else ``EVIDENCE_TEXTS``' entry,
+    else the kind's name itself (an unknown kind, e.g. from a newer report)."""
+    if kind in METRICS:
+        return METRICS[kind].texts
+    if kind in EVIDENCE_TEXTS:
+        return EVIDENCE_TEXTS[kind]
+    words = kind.replace("_", " ")
+    return MetricTexts(words[:SHORT_MAX], words, frozenset(words.split()))
 
 
 @dataclass

@@ -24,7 +24,7 @@ from types import MappingProxyType
 
 import numpy as np
 
-from dqaf_tui.analysis.metrics.inputs import MetricInput, StepEvidence
+from dqaf_tui.analysis.metrics.inputs import MetricInput, MetricTexts, StepEvidence
 
 
 def hysteresis(c: np.ndarray, close_above: float, open_below: float) -> np.ndarray:
@@ -66,6 +66,9 @@ class Chatter:
     threshold_floor = MappingProxyType({"episode": 0.5, "segment": 0.8})
     spread_floor = MappingProxyType({"episode": 0.4, "segment": 0.4})
     median_margin = 0.0
+    texts = MetricTexts.of("chatter", "the hand is opening and closing repeatedly",
+                           "grip grasp close closed open hand fingers squeeze once")
+    weight = 1.0
 
     def steps(self, inp: MetricInput) -> StepEvidence:
         n, cfg = inp.n, inp.config

@@ -4,6 +4,8 @@
 - :class:`MetricInput`: the arrays of one episode, cleaned once for all metrics.
 - :class:`StepEvidence`: a metric's per-step evidence, computed once per episode.
 - :class:`Metric`: the protocol a registered metric implements.
+- :class:`MetricTexts`: the words every screen and writer uses for one kind of
+  evidence (a metric's own, or a semantic kind's).
 
 Cleaning done by :meth:`MetricInput.from_episode` (each step leaves a note):
 
@@ -174,6 +176,25 @@ class MetricInput:
                    hands=hands, config=config, notes=notes, excluded=excluded)
 
 
+@dataclass(frozen=True)
+class MetricTexts:
+    """The words for one kind of evidence, in one place.
+
+    - ``short``: its label in the metric rows and the evidence table (at most 10
+      characters);
+    - ``alert``: what a live alert says while recording ("the arms stopped moving");
+    - ``keywords``: the words that pick the task's coaching sentence for its feedback.
+    """
+
+    short: str
+    alert: str
+    keywords: frozenset[str]
+
+    @classmethod
+    def of(cls, short: str, alert: str, keywords: str) -> MetricTexts:
+        return cls(short, alert, frozenset(keywords.split()))
+
+
 @dataclass
 class StepEvidence:
     """Per-step evidence of one metric over the whole episode.
@@ -204,6 +225,9 @@ class Metric(Protocol):
     #: a calibrated threshold lies at least this far above the experts' median (0:
     #: no such bound): differences smaller than it are not a change in quality
     median_margin: float
+    #: its words (``MetricTexts``) and its weight in the quality score
+    texts: MetricTexts
+    weight: float
 
     def steps(self, inp: MetricInput) -> StepEvidence:
         """Per-step evidence over the whole episode."""

@@ -22,7 +22,7 @@ from types import MappingProxyType
 
 import numpy as np
 
-from dqaf_tui.analysis.metrics.inputs import MetricInput, StepEvidence
+from dqaf_tui.analysis.metrics.inputs import MetricInput, MetricTexts, StepEvidence
 
 #: A dimension whose command varies by less than this (rad) is constant.
 CONSTANT_TOL = 1e-6
@@ -50,6 +50,9 @@ class Saturation:
     threshold_floor = MappingProxyType({"episode": 0.01, "segment": 0.01})
     spread_floor = MappingProxyType({"episode": 0.05, "segment": 0.05})
     median_margin = 0.0
+    texts = MetricTexts.of("saturation", "an arm is at its joint limits",
+                           "limit limits stretch stretched range closer posture extend reach")
+    weight = 1.0
 
     def steps(self, inp: MetricInput) -> StepEvidence:
         n = inp.n

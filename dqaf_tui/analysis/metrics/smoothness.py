@@ -37,7 +37,7 @@ from types import MappingProxyType
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
 
-from dqaf_tui.analysis.metrics.inputs import MetricInput, StepEvidence
+from dqaf_tui.analysis.metrics.inputs import MetricInput, MetricTexts, StepEvidence
 
 ORDER = 3
 #: Below this dimensionless jerk the motion has no measurable jerk (ln would be < -13.8).
@@ -130,6 +130,10 @@ class Ldlj:
     threshold_floor = MappingProxyType({"episode": 5.32, "segment": 5.32})
     spread_floor = MappingProxyType({"episode": 1.0, "segment": 1.0})
     median_margin = 1.0
+    texts = MetricTexts.of("jerk ldlj", "the arm motion is jerky",
+                           "smooth smoothly steady slow slowly jerk jerky speed continuous "
+                           "gentle gently")
+    weight = 1.0
 
     def steps(self, inp: MetricInput) -> StepEvidence:
         n = inp.n

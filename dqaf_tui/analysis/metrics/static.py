@@ -43,7 +43,7 @@ from types import MappingProxyType
 import numpy as np
 
 from dqaf_tui.analysis.metrics.idle_ends import active_part, runs
-from dqaf_tui.analysis.metrics.inputs import MetricInput, StepEvidence
+from dqaf_tui.analysis.metrics.inputs import MetricInput, MetricTexts, StepEvidence
 from dqaf_tui.analysis.metrics.smoothness import savgol
 
 
@@ -87,6 +87,9 @@ class StaticFraction:
     threshold_floor = MappingProxyType({"episode": 0.15, "segment": 0.5})
     spread_floor = MappingProxyType({"episode": 0.15, "segment": 0.4})
     median_margin = 0.0
+    texts = MetricTexts.of("pauses", "the arms stopped moving",
+                           "pause stop hesitate still wait waiting idle")
+    weight = 1.0
 
     def steps(self, inp: MetricInput) -> StepEvidence:
         n, cfg = inp.n, inp.config
