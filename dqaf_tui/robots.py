@@ -36,10 +36,6 @@ class BodyPart(StrEnum):
     LEFT_HAND = "left_hand"
     RIGHT_HAND = "right_hand"
 
-    @property
-    def is_arm(self) -> bool:
-        return self in (BodyPart.LEFT_ARM, BodyPart.RIGHT_ARM)
-
 
 ARMS = (BodyPart.LEFT_ARM, BodyPart.RIGHT_ARM)
 HANDS = (BodyPart.LEFT_HAND, BodyPart.RIGHT_HAND)

@@ -7,17 +7,29 @@
   coaching text into feedback items. The template writer and the LLM writer
   implement it.
 
-Backends are chosen once at start-up (``select_backends``-style code in the CLI or
-the watcher) and named in the report's provenance (``name``). Updates are
-independent of each other, so a backend takes them one at a time (``update``) and the
-caller may run several concurrently or while the episode is still being recorded.
+Backends are chosen once per task (``session.Session.backends_for``, and
+``llm.selection`` when models are enabled) and named in the report's provenance
+(``name``). Updates are independent of each other, so a backend takes them one at a
+time (``update``) and the caller may run several concurrently or while the episode is
+still being recorded.
+
+What some backends can do besides, each a small runtime-checkable protocol that the
+pipeline asks with ``isinstance`` (never ``getattr`` on a hoped-for name):
+
+- :class:`BatchTracing`: trace several episodes in one pass (the kinematic backend);
+- :class:`EndStates`: how the episode's final pose compares with the references'
+  (the kinematic backend; completion at the end, ``completion.py``);
+- :class:`Attributed`: which backend actually served an episode and what happened on
+  the way (the model fallback wrappers, ``llm.fallback``);
+- :class:`Wrapping`: a backend around another (the watcher's cache of live updates),
+  so that the protocols above are looked for in the one inside as well.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field
-from typing import Protocol
+from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
 
 from dqaf_tui.episode import Episode
 from dqaf_tui.report import Assessment, FeedbackItem, SemanticUpdate
@@ -49,14 +61,17 @@ def update_times(duration: float, every: float) -> list[float]:
     return times
 
 
-@dataclass
-class BackendStatus:
-    """What a backend can do right now, in words for the status bar and the report."""
+@dataclass(frozen=True)
+class EndState:
+    """How far the episode's final pose lies from the nearest reference's (RMS
+    z-distance) and the distance within which it matches."""
 
-    name: str
-    ok: bool = True
-    detail: str = ""
-    notes: list[str] = field(default_factory=list)
+    distance: float
+    tolerance: float
+
+    @property
+    def matches(self) -> bool:
+        return self.distance <= self.tolerance
 
 
 class SemanticBackend(Protocol):
@@ -83,4 +98,52 @@ class FeedbackWriter(Protocol):
     name: str
 
     def write(self, assessment: Assessment, task: Task) -> list[FeedbackItem]:
+        ...
+
+
+@runtime_checkable
+class BatchTracing(Protocol):
+    """A backend that traces several episodes of one task in one pass."""
+
+    def trace_many(self, episodes: Sequence[Episode], task: Task,
+                   times: Sequence[Sequence[float]]) -> list[list[SemanticUpdate]]:
+        """:meth:`SemanticBackend.trace` of each episode: the same updates."""
+        ...
+
+
+@runtime_checkable
+class EndStates(Protocol):
+    """A backend that can compare an episode's final pose with the references'."""
+
+    def end_state(self, episode: Episode) -> EndState | None:
+        """None when it cannot tell (an empty episode, other joints)."""
+        ...
+
+
+class NotesLog(Protocol):
+    """What happened to the backends for one episode (fallbacks, time-outs)."""
+
+    def notes(self, key: str) -> list[str]:
+        ...
+
+
+@runtime_checkable
+class Attributed(Protocol):
+    """A backend that knows which backend actually served each episode."""
+
+    @property
+    def log(self) -> NotesLog | None:
+        ...
+
+    def name_for(self, key: object) -> str:
+        """The name of what served ``key`` (an episode, or its id)."""
+        ...
+
+
+@runtime_checkable
+class Wrapping(Protocol):
+    """A backend around another one."""
+
+    @property
+    def inner(self) -> SemanticBackend:
         ...

@@ -25,8 +25,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-from dqaf_tui.analysis.backends import progress_of
-from dqaf_tui.analysis.progress import EndState
+from dqaf_tui.analysis.backends import EndState, progress_of
 from dqaf_tui.analysis.score import plan_completed
 from dqaf_tui.report import SemanticUpdate
 

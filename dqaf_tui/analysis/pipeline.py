@@ -26,11 +26,19 @@ from dqaf_tui import __version__
 from dqaf_tui.analysis import evidence as ev
 from dqaf_tui.analysis import score as sc
 from dqaf_tui.analysis.anomalies import Motion, trace_anomalies
-from dqaf_tui.analysis.backends import FeedbackWriter, SemanticBackend, update_times
+from dqaf_tui.analysis.backends import (
+    Attributed,
+    BatchTracing,
+    EndState,
+    EndStates,
+    FeedbackWriter,
+    SemanticBackend,
+    Wrapping,
+    update_times,
+)
 from dqaf_tui.analysis.completion import settle
 from dqaf_tui.analysis.feedback import TemplateFeedback
 from dqaf_tui.analysis.metrics import METRICS
-from dqaf_tui.analysis.progress import EndState
 from dqaf_tui.analysis.regressions import fuse as fuse_regressions
 from dqaf_tui.analysis.retrace import Retrace, find_retraces
 from dqaf_tui.analysis.segments import runs, statuses
@@ -107,10 +115,9 @@ def _end_state(backends: Backends, episode: Episode) -> EndState | None:
     (the cross-check next to a VLM, or the semantic backend itself; a cache around it
     is looked through); None without one."""
     for b in (backends.kinematic, backends.semantic):
-        b = getattr(b, "inner", b)
-        fn = getattr(b, "end_state", None)
-        if callable(fn):
-            return fn(episode)
+        b = b.inner if isinstance(b, Wrapping) else b
+        if isinstance(b, EndStates):
+            return b.end_state(episode)
     return None
 
 
@@ -258,7 +265,7 @@ def assess(episode: Episode, task: Task, backends: Backends | None = None,
     prov.semantic_backend = _name_for(backends.semantic, episode, prov.semantic_backend)
     prov.feedback_backend = _name_for(backends.feedback, episode.id, prov.feedback_backend)
     for stage in (backends.semantic, backends.feedback):
-        log = getattr(stage, "log", None)
+        log = stage.log if isinstance(stage, Attributed) else None
         if log is not None:
             prov.notes += [n for n in log.notes(episode.id) if n not in prov.notes]
     return report
@@ -271,15 +278,17 @@ def assess_many(episodes: Sequence[Episode], task: Task, backends: Backends | No
     traces are computed together first, and each report's semantic time is its share
     of that pass. If the shared pass fails, each episode is assessed on its own."""
     backends = backends or Backends()
-    many = getattr(backends.semantic, "trace_many", None)
-    if many is None or backends.kinematic is not None or len(episodes) < 2:
+    semantic = backends.semantic
+    if not isinstance(semantic, BatchTracing) or backends.kinematic is not None \
+            or len(episodes) < 2:
         return [assess(ep, task, backends, context) for ep in episodes]
     eps = [with_usable_rate(ep) for ep in episodes]
     todo = [ep for ep in eps if ep.n_frames > 1]
     step = task.analysis.update_seconds
     t0 = time.perf_counter()
     try:
-        traces = many(todo, task, [update_times(ep.duration, step) for ep in todo])
+        traces = semantic.trace_many(todo, task,
+                                     [update_times(ep.duration, step) for ep in todo])
     except IncompatibleEpisodeError:  # one of them: each on its own says which
         return [assess(ep, task, backends, context) for ep in episodes]
     share = (time.perf_counter() - t0) * 1000.0 / max(len(todo), 1)
@@ -289,8 +298,7 @@ def assess_many(episodes: Sequence[Episode], task: Task, backends: Backends | No
 
 def _name_for(backend: object, key: object, default: str) -> str:
     """What actually ran for this episode: a fallback wrapper knows (``name_for``)."""
-    fn = getattr(backend, "name_for", None)
-    return str(fn(key)) if callable(fn) else default
+    return str(backend.name_for(key)) if isinstance(backend, Attributed) else default
 
 
 def _threshold_info(th: ResolvedThresholds) -> ThresholdInfo:

@@ -61,7 +61,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from dqaf_tui.analysis import alignment as al
-from dqaf_tui.analysis.backends import progress_of
+from dqaf_tui.analysis.backends import EndState, progress_of
 from dqaf_tui.episode import Episode
 from dqaf_tui.errors import IncompatibleEpisodeError
 from dqaf_tui.report import SemanticUpdate
@@ -124,19 +124,6 @@ class _Phases:
         c = 100.0 * float(np.clip(frac, 0.0, 1.0))
         i = self.subtasks[k]
         return i, c, progress_of(i, c, len(self.plan))
-
-
-@dataclass(frozen=True)
-class EndState:
-    """How far the episode's final pose lies from the nearest reference's (RMS
-    z-distance) and the distance within which it matches."""
-
-    distance: float
-    tolerance: float
-
-    @property
-    def matches(self) -> bool:
-        return self.distance <= self.tolerance
 
 
 @dataclass(frozen=True)

@@ -25,7 +25,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from dqaf_tui.analysis.metrics import METRICS, MetricConfig, MetricInput, MetricValues, compute
+from dqaf_tui.analysis.metrics import MetricConfig, MetricInput, MetricValues, compute
 from dqaf_tui.analysis.segments import Window, segment_windows
 from dqaf_tui.episode import Episode
 from dqaf_tui.robots import RobotProfile
@@ -150,7 +150,3 @@ def measure(episode: Episode, segment_seconds: float = 2.5,
     windows = segment_windows(ep.t, inp.fps, segment_seconds)
     values = compute(inp, [(w.start, w.stop) for w in windows])
     return TelemetryMeasurement(inp, windows, values)
-
-
-def metric_names() -> list[str]:
-    return list(METRICS)

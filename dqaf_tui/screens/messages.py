@@ -24,13 +24,6 @@ class LiveTick(Message):
 
 
 @dataclass
-class EngineStarted(Message):
-    """The engine is running (or could not be started: ``error`` says why)."""
-
-    error: str | None = None
-
-
-@dataclass
 class RowsChanged(Message):
     """Rows of these episodes changed in the app's queue model (sent to every screen)."""
 

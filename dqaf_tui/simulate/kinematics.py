@@ -57,8 +57,3 @@ def arm_points(q: np.ndarray, side: str) -> ArmPoints:
     elbow = shoulder + r @ np.array([0.0, 0.0, -UPPER_ARM])
     fore = (r @ _rot("y", -(q[:, 3] + ELBOW_OFFSET))) @ np.array([0.0, 0.0, -1.0])
     return ArmPoints(shoulder, elbow, elbow + FOREARM * fore, fore, q[:, 6].copy())
-
-
-def hand_position(q: np.ndarray, side: str = "right") -> np.ndarray:
-    """Palm centre (3,) of one arm pose ``q`` (7,)."""
-    return arm_points(np.asarray(q, dtype=np.float64)[None, :], side).hand[0]

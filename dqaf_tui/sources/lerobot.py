@@ -48,11 +48,6 @@ STATE_KEY = "observation.state"
 ACTION_KEY = "action"
 
 
-def is_lerobot_dataset(path: Path) -> bool:
-    """A folder holding ``meta/info.json``."""
-    return path.is_dir() and (path / INFO_FILE).is_file()
-
-
 class LeRobotDataset:
     """The metadata of one dataset; ``iter(dataset)`` yields lazy episode handles.
 

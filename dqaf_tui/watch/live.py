@@ -22,7 +22,7 @@ from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
 
 from dqaf_tui.analysis.anomalies import trace_anomalies
-from dqaf_tui.analysis.backends import SemanticBackend
+from dqaf_tui.analysis.backends import Attributed, NotesLog, SemanticBackend
 from dqaf_tui.analysis.metrics import METRICS, texts_of
 from dqaf_tui.analysis.pipeline import Backends, Context, assess
 from dqaf_tui.analysis.segments import runs, statuses
@@ -50,12 +50,13 @@ class CachedSemantic:
         return self.inner.name
 
     @property
-    def log(self) -> object:
-        return getattr(self.inner, "log", None)
+    def log(self) -> NotesLog | None:
+        return self.inner.log if isinstance(self.inner, Attributed) else None
 
-    def name_for(self, episode: Episode) -> str:
-        fn = getattr(self.inner, "name_for", None)
-        return str(fn(episode)) if callable(fn) else self.inner.name
+    def name_for(self, episode: object) -> str:
+        if isinstance(self.inner, Attributed):
+            return str(self.inner.name_for(episode))
+        return self.inner.name
 
     def update(self, episode: Episode, task: Task, t: float) -> SemanticUpdate:
         hit = self.cache.get(_tkey(t))
