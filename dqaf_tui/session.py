@@ -13,6 +13,7 @@ reference leaves a note in ``notes`` (commands print them as warnings).
 
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -21,10 +22,12 @@ from dqaf_tui.episode import Episode
 from dqaf_tui.errors import DqafError
 from dqaf_tui.task import Task, default_task, find_task_file, load_task
 
+logger = logging.getLogger(__name__)
+
 
 @dataclass
 class ModelOptions:
-    """Model settings from the command line, environment and config file."""
+    """Model settings from the command line and the environment (``OLLAMA_HOST``)."""
 
     enabled: bool = False
     host: str | None = None
@@ -70,6 +73,7 @@ class Session:
                 try:
                     self._references[p] = discover_one(p, robot_hint=task.robot).load()
                 except DqafError as e:
+                    logger.warning("reference %s cannot be read: %s", p, e)
                     self._note(f"reference {p} cannot be read ({e}): no kinematic progress")
                     continue
             out.append(self._references[p])

@@ -11,7 +11,7 @@ import pytest
 
 from dqaf_tui.report import SCHEMA_VERSION as REPORT_SCHEMA
 from dqaf_tui.store import (
-    SCHEMA_VERSION,
+    STORE_VERSION,
     EpisodeState,
     NothingToUndo,
     Store,
@@ -68,7 +68,7 @@ def test_open_creates_the_folder_in_wal_mode_at_the_current_version(tmp_path: Pa
         assert store.path == recordings / ".dqaf" / "state.db"
     conn = sqlite3.connect(recordings / ".dqaf" / "state.db")
     assert conn.execute("PRAGMA journal_mode").fetchone()[0] == "wal"
-    assert conn.execute("PRAGMA user_version").fetchone()[0] == SCHEMA_VERSION == 2
+    assert conn.execute("PRAGMA user_version").fetchone()[0] == STORE_VERSION == 2
 
 
 def test_open_refuses_a_newer_or_foreign_file(tmp_path: Path) -> None:

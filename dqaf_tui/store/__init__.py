@@ -28,12 +28,12 @@ from dqaf_tui.store.rows import (
     StoreError,
     UnknownEpisode,
 )
-from dqaf_tui.store.schema import SCHEMA_VERSION
+from dqaf_tui.store.schema import STORE_VERSION
 
 __all__ = [
     "DB_NAME",
-    "SCHEMA_VERSION",
     "STATE_DIR_NAME",
+    "STORE_VERSION",
     "AssessmentRow",
     "DecisionAction",
     "DecisionRow",

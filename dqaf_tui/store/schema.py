@@ -101,7 +101,7 @@ Migration = Callable[[sqlite3.Connection], None]
 MIGRATIONS: list[Migration] = [_statements(_V1), _statements(_V2)]
 """``MIGRATIONS[i]`` upgrades a database from version ``i`` to ``i + 1``."""
 
-SCHEMA_VERSION = len(MIGRATIONS)
+STORE_VERSION = len(MIGRATIONS)
 """The layout version this code reads and writes."""
 
 
@@ -110,7 +110,7 @@ def user_version(conn: sqlite3.Connection) -> int:
     return int(conn.execute("PRAGMA user_version").fetchone()[0])
 
 
-def migrate(conn: sqlite3.Connection, target: int = SCHEMA_VERSION) -> int:
+def migrate(conn: sqlite3.Connection, target: int = STORE_VERSION) -> int:
     """Bring the database to layout ``target``, one transaction per migration.
 
     ``conn`` must be in autocommit mode (``isolation_level=None``) and outside a
@@ -118,12 +118,12 @@ def migrate(conn: sqlite3.Connection, target: int = SCHEMA_VERSION) -> int:
     is read again once the write lock is held. Raises :class:`StoreError` if the file
     is newer than this code (it is never downgraded). Returns the version reached.
     """
-    if not 0 <= target <= SCHEMA_VERSION:
-        raise ValueError(f"no layout version {target} (known: 0..{SCHEMA_VERSION})")
+    if not 0 <= target <= STORE_VERSION:
+        raise ValueError(f"no layout version {target} (known: 0..{STORE_VERSION})")
     found = user_version(conn)
-    if found > SCHEMA_VERSION:
+    if found > STORE_VERSION:
         raise StoreError(f"the state database has layout version {found}, newer than "
-                         f"this program's {SCHEMA_VERSION}: upgrade dqaf-tui to open it")
+                         f"this program's {STORE_VERSION}: upgrade dqaf-tui to open it")
     while found < target:
         conn.execute("BEGIN IMMEDIATE")
         try:

@@ -14,7 +14,8 @@
 :func:`compute` takes the cleaned input of one episode and sample windows
 ``[start, stop)``: each metric's per-step evidence is computed **once** over the whole
 episode, then read for the episode ``[0, N)`` and for every window. Adding a metric is
-one class with ``steps`` and ``window`` and one line in ``METRICS``.
+one class (``steps`` and ``window``; its thresholds, floors, texts and weight, which
+:func:`_checked` verifies at import) and one argument in ``METRICS``.
 
 Undefined values are ``None`` at the episode level and NaN in the window arrays; no
 metric ever returns NaN or inf as a value.
