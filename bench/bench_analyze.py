@@ -19,7 +19,6 @@ Run: ``python bench/bench_analyze.py [--repeat 50] [--runs 3] [--keep DIR]``
 from __future__ import annotations
 
 import argparse
-import gc
 import os
 import shutil
 import statistics
@@ -39,8 +38,9 @@ from dqaf_tui.analysis.score import DEFAULT_WEIGHTS, metric_subscore, weighted_s
 from dqaf_tui.analysis.segments import runs, statuses
 from dqaf_tui.analysis.telemetry import measure
 from dqaf_tui.analysis.thresholds import resolve
-from dqaf_tui.commands.analyze import available_cpus, default_jobs
+from dqaf_tui.batch import CHUNK, available_cpus, default_jobs
 from dqaf_tui.episode import Episode, SourceFormat
+from dqaf_tui.runtime import freeze_heap, frozen_heap
 from dqaf_tui.simulate import EpisodeSpec, simulate, simulate_episode
 from dqaf_tui.simulate.motion import PLAN
 from dqaf_tui.simulate.taskfile import reference_frames
@@ -175,7 +175,6 @@ def in_process(folder: Path) -> None:
     import orjson
 
     from dqaf_tui.analysis.pipeline import assess_many
-    from dqaf_tui.commands.analyze import CHUNK
     from dqaf_tui.session import Session
     from dqaf_tui.sources.detect import discover
 
@@ -183,26 +182,27 @@ def in_process(folder: Path) -> None:
     handles = discover(folder)
     task, source = session.task_for(handles[0].path)
     backends = session.backends_for(task)
-    gc.freeze()  # as ``analyze`` does
-    t = dict.fromkeys(("read", "telemetry", "semantic", "rest of assess", "json"), 0.0)
-    for start in range(0, len(handles), CHUNK):
-        t0 = time.perf_counter()
-        eps = [h.load() for h in handles[start:start + CHUNK]]
-        t1 = time.perf_counter()
-        reports = assess_many(eps, task, backends, session.context(source))
-        t2 = time.perf_counter()
-        for a in reports:
-            orjson.dumps(a.model_dump(mode="json"))
-        t3 = time.perf_counter()
-        staged = sum(a.provenance.timings_ms.get(k, 0.0) for a in reports
-                     for k in ("telemetry", "semantic")) / 1000
-        t["read"] += t1 - t0
-        t["telemetry"] += sum(a.provenance.timings_ms.get("telemetry", 0.0)
-                              for a in reports) / 1000
-        t["semantic"] += sum(a.provenance.timings_ms.get("semantic", 0.0)
-                             for a in reports) / 1000
-        t["rest of assess"] += (t2 - t1) - staged
-        t["json"] += t3 - t2
+    with frozen_heap():
+        freeze_heap()  # as ``analyze`` does
+        t = dict.fromkeys(("read", "telemetry", "semantic", "rest of assess", "json"), 0.0)
+        for start in range(0, len(handles), CHUNK):
+            t0 = time.perf_counter()
+            eps = [h.load() for h in handles[start:start + CHUNK]]
+            t1 = time.perf_counter()
+            reports = assess_many(eps, task, backends, session.context(source))
+            t2 = time.perf_counter()
+            for a in reports:
+                orjson.dumps(a.model_dump(mode="json"))
+            t3 = time.perf_counter()
+            staged = sum(a.provenance.timings_ms.get(k, 0.0) for a in reports
+                         for k in ("telemetry", "semantic")) / 1000
+            t["read"] += t1 - t0
+            t["telemetry"] += sum(a.provenance.timings_ms.get("telemetry", 0.0)
+                                  for a in reports) / 1000
+            t["semantic"] += sum(a.provenance.timings_ms.get("semantic", 0.0)
+                                 for a in reports) / 1000
+            t["rest of assess"] += (t2 - t1) - staged
+            t["json"] += t3 - t2
     print(f"  in-process breakdown over the {len(handles)} episodes (s): "
           + ", ".join(f"{k} {v:.2f}" for k, v in t.items()))
 

@@ -27,7 +27,6 @@ from __future__ import annotations
 
 import argparse
 import asyncio
-import os
 import statistics
 import sys
 import tempfile
@@ -36,18 +35,13 @@ import time
 from pathlib import Path
 from typing import Any
 
-# One busy thread is one busy core: OpenBLAS would run each matrix product of a numpy
-# burner on every core (set before numpy loads; an explicit setting wins).
-os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
-os.environ.setdefault("OMP_NUM_THREADS", "1")
-os.environ.setdefault("MKL_NUM_THREADS", "1")
-
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
 
 from test_tui_fakes import FakeEngine, StubSession, make_assessment
 
 from dqaf_tui.app import DqafApp
 from dqaf_tui.keymap import LoadedKeymap
+from dqaf_tui.runtime import blas_threads, tui_runtime
 from dqaf_tui.screens.episode import EpisodeScreen
 from dqaf_tui.store import Store
 
@@ -212,7 +206,11 @@ def main() -> int:
                         help="every other episode already accepted: each step changes "
                              "which keys are enabled (undo), as in a working session")
     args = parser.parse_args()
-    ms = sorted(asyncio.run(measure(args))[1:])  # the first press warms caches up
+    # As run_app runs the TUI (tui_runtime). One busy thread is one busy core: OpenBLAS
+    # would run each matrix product of a numpy burner on every core (an explicit
+    # setting in the environment wins).
+    with blas_threads(1), tui_runtime():
+        ms = sorted(asyncio.run(measure(args))[1:])  # the first press warms caches up
     p90 = ms[min(len(ms) - 1, int(0.9 * len(ms)))]
     verdict = "ok" if p90 < TARGET_MS else "SLOW"
     print(f"key 'n' -> next episode on screen, {len(ms)} presses, {args.busy} busy "

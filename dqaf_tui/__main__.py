@@ -1,5 +1,5 @@
 """``python -m dqaf_tui`` is the ``dqaf-tui`` command."""
 
-from dqaf_tui.cli import main
+from dqaf_tui.cli import program
 
-raise SystemExit(main())
+program()

@@ -12,8 +12,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
-import gc
-import sys
+import logging
 import threading
 from dataclasses import replace
 from pathlib import Path
@@ -23,8 +22,11 @@ from textual import work
 from textual.app import App
 from textual.reactive import reactive
 from textual.screen import ModalScreen, Screen
+from textual.worker import Worker, WorkerState
 
 from dqaf_tui import keymap as k
+from dqaf_tui import runtime
+from dqaf_tui.errors import DqafError
 from dqaf_tui.screens.bridge import EngineBridge
 from dqaf_tui.screens.commands import StationCommands
 from dqaf_tui.screens.dialogs import OperatorPrompt, RedoReasonPrompt
@@ -32,15 +34,15 @@ from dqaf_tui.screens.episode import EpisodeScreen
 from dqaf_tui.screens.help import HelpScreen, key_rows
 from dqaf_tui.screens.messages import EngineEvent, LiveChanged, LiveTick, RowsChanged
 from dqaf_tui.screens.queue import QueueScreen
-from dqaf_tui.screens.queue_model import QueueModel, load_rows
 from dqaf_tui.screens.startup import EngineFactory, Started, decision_counts, open_engine
 from dqaf_tui.screens.station import DetailReader, EpisodeDetail
+from dqaf_tui.watch.queue_model import QueueModel, load_rows
 from dqaf_tui.widgets.frame_view import warm_up
 from dqaf_tui.widgets.status_bar import StatusInfo
 
-UI_SWITCH_INTERVAL_S = 0.001
-
 DONE = {"accept": "accepted", "redo": "marked for redo (kept on disk)", "undo": "undone"}
+
+logger = logging.getLogger(__name__)
 
 
 class DqafApp(App[int]):
@@ -85,10 +87,6 @@ class DqafApp(App[int]):
         return QueueScreen()
 
     def on_mount(self) -> None:
-        # The engine's threads share the interpreter with the event loop: a 1 ms switch
-        # interval (default 5 ms) lets a key press reach the screen sooner while an
-        # analysis runs (bench/bench_tui.py: median 126 -> 86 ms with a busy thread).
-        sys.setswitchinterval(UI_SWITCH_INTERVAL_S)
         loaded = self._keys if self._keys is not None else k.load_keymap()
         self.set_keymap(loaded.keys)
         self.keys_in_use = {**k.DEFAULT_KEYS, **loaded.keys}
@@ -120,6 +118,7 @@ class DqafApp(App[int]):
             self.call_from_thread(self._engine_ready, started)
             started.engine.start()
         except Exception as exc:  # no store, no folder, no engine: say so, do not crash
+            logger.exception("cannot watch %s", self.root)
             self.call_from_thread(self._engine_failed, str(exc))
             return
         with contextlib.suppress(ImportError):  # no frames then; the frame view says so
@@ -135,10 +134,8 @@ class DqafApp(App[int]):
                          backends=str(getattr(self.engine, "backends_status", "")))
         self._broadcast(RowsChanged(frozenset(started.rows)))
         # What start-up built (Textual, the models, the rows) lives as long as the app:
-        # keep it out of the cyclic collector's full passes, which walk every object
-        # with the interpreter lock held (a 50-100 ms stall of the screen every few
-        # dozen key presses; 20-30 ms without it). Undone when the app unmounts.
-        gc.freeze()
+        # out of the collector's full passes (dqaf_tui.runtime), until run_app returns.
+        runtime.freeze_heap()
 
     def _engine_failed(self, message: str) -> None:
         self._set_status(backends="engine stopped")
@@ -281,10 +278,18 @@ class DqafApp(App[int]):
                 await asyncio.to_thread(self.engine.decide, key, action, self.operator,
                                         reason=reason, feedback_shown=shown)
             except Exception as exc:  # nothing to undo, a store error: tell, never crash
+                logger.warning("%s %s: %s", action, key, exc,
+                               exc_info=not isinstance(exc, DqafError))  # a bug: its trace
                 self.notify(str(exc), title=f"{action} {key}", severity="warning")
                 return
         self.notify(f"{key} {DONE.get(action, action)}", timeout=3)
         self._refresh({key})
+
+    def on_worker_state_changed(self, event: Worker.StateChanged) -> None:
+        """A worker of the app raised: ``exit_on_error=False`` keeps the station up and
+        says nothing, so its traceback goes to the log."""
+        if event.state is WorkerState.ERROR:
+            logger.error("worker %s failed", event.worker.name, exc_info=event.worker.error)
 
     # ---- shutting down ----------------------------------------------------------
 
@@ -300,7 +305,6 @@ class DqafApp(App[int]):
 
     def on_unmount(self) -> None:
         self._stop_engine()
-        gc.unfreeze()
 
 
 def run_app(root: Path, session: Any, operator: str | None, state_dir: Path | None,
@@ -308,7 +312,10 @@ def run_app(root: Path, session: Any, operator: str | None, state_dir: Path | No
     """Run the operator TUI on the recordings under ``root`` until the operator quits.
 
     ``engine_factory`` builds the engine (default: ``dqaf_tui.watch.engine.Engine``)
-    with the engine's constructor arguments. Returns the exit status."""
+    with the engine's constructor arguments. Runs in :func:`dqaf_tui.runtime.tui_runtime`
+    (the UI's switch interval; the heap frozen once the engine has started). Returns
+    the exit status."""
     app = DqafApp(root, session, operator, state_dir, auto_open, engine_factory)
-    app.run()
+    with runtime.tui_runtime():
+        app.run()
     return app.return_code if app.return_code is not None else 0

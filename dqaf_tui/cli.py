@@ -8,11 +8,11 @@ one-line message on stderr and an exit status, never a traceback: 2 for usage er
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 from collections.abc import Sequence
+from typing import NoReturn
 
-from dqaf_tui import __version__
+from dqaf_tui import __version__, runtime
 from dqaf_tui.errors import DqafError, UsageError
 
 
@@ -44,17 +44,24 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _single_threaded_blas() -> None:
-    """The analysis works on small arrays: a pool of BLAS threads spinning on every
-    core gains nothing there and takes the CPU from the operator's screen (and from
-    the worker processes of ``analyze``). Effective when called before numpy is first
-    imported (``main`` does); a value the user set is kept."""
-    for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
-        os.environ.setdefault(var, "1")
+def program() -> NoReturn:
+    """The ``dqaf-tui`` program (its console script, ``python -m dqaf_tui``): this
+    process's command line, then the process exits with its status."""
+    sys.exit(main(exiting=True))
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    _single_threaded_blas()
+def main(argv: Sequence[str] | None = None, *, exiting: bool = False) -> int:
+    """Run one command line (default: this process's) and return its exit status.
+
+    The interpreter settings the command changes (``dqaf_tui.runtime``) are restored
+    when it returns, except with ``exiting`` (:func:`program`: the process ends then) a
+    heap the command froze."""
+    # Entered before anything imports numpy: its BLAS then starts on one thread.
+    with runtime.cli_runtime(exiting=exiting):
+        return _run(argv)
+
+
+def _run(argv: Sequence[str] | None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     if not getattr(args, "run", None):

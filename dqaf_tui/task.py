@@ -17,6 +17,8 @@ from dqaf_tui.errors import TaskFileError
 from dqaf_tui.robots import PROFILES
 
 TASK_FILE_NAME = "task.toml"
+#: The paper's pilot study: "successful if total error count is three or less".
+MAX_MAJOR_FOR_PASS = 3
 
 
 class _Strict(BaseModel):
@@ -82,6 +84,8 @@ class AnalysisSettings(_Strict):
     update_seconds: float = Field(default=2.5, gt=0.0)
     near_fraction: float = Field(default=0.1, ge=0.0, le=1.0)
     weights: dict[str, float] = Field(default_factory=dict)
+    #: most major errors a passing take may have (the paper's pilot study: 3)
+    max_major_for_pass: int = Field(default=MAX_MAJOR_FOR_PASS, ge=0)
 
 
 class Task(_Strict):

@@ -6,8 +6,11 @@ import subprocess
 import sys
 
 CORE = ["dqaf_tui.episode", "dqaf_tui.robots", "dqaf_tui.task", "dqaf_tui.report",
-        "dqaf_tui.sources.unitree_json", "dqaf_tui.sources.detect",
-        "dqaf_tui.analysis.pipeline", "dqaf_tui.session", "dqaf_tui.cli"]
+        "dqaf_tui.runtime", "dqaf_tui.sources.unitree_json", "dqaf_tui.sources.detect",
+        "dqaf_tui.sources.frame_at", "dqaf_tui.analysis.pipeline", "dqaf_tui.session",
+        "dqaf_tui.handles", "dqaf_tui.batch", "dqaf_tui.watch.queue_model",
+        "dqaf_tui.analytics.collect", "dqaf_tui.analytics.operator_progress",
+        "dqaf_tui.widgets.score_style", "dqaf_tui.cli", "dqaf_tui.commands.analyze"]
 
 
 def test_core_modules_do_not_import_textual() -> None:

@@ -182,6 +182,22 @@ def test_episode_shorter_than_one_segment(setup, n: int) -> None:
             assert a.metrics["static_fraction"] is None and warned(a, "static fraction undefined")
 
 
+@pytest.mark.parametrize("n", [1, 5, 29])
+def test_a_take_too_short_to_judge_says_so_and_asks_for_a_redo(setup, n: int) -> None:
+    ep, task, kin = setup
+    short = replace(ep, t=ep.t[:n], state=ep.state[:n], command=ep.command[:n])
+    for a in both_ways(short, task, kin):
+        (bad,) = [e for e in a.evidence if e.metric == "unusable_recording"]
+        assert (bad.status, bad.severity, bad.kind) == ("exceed", "major", "telemetry")
+        assert f"{n} frame" in bad.detail and "too short to judge" in bad.detail
+        assert a.verdict == "fail" and a.errors.major >= 1
+        assert a.verdict_basis == "unmeasurable" and a.quality.score == 0.0
+        first = a.feedback[0]
+        assert "cannot be judged" in first.what and first.change.startswith("Redo")
+        assert first.evidence == [bad.id] and first.severity == "major"
+        assert not any("No problems found" in f.what for f in a.feedback)
+
+
 def test_robot_that_never_moves_is_caught(setup) -> None:
     ep, task, kin = setup
     n = 300

@@ -24,11 +24,11 @@ import numpy as np
 import pytest
 from ollama_server import FakeOllama, Fault, always, closed_port, fail_after
 
+from dqaf_tui.analysis.fusion import fuse
 from dqaf_tui.episode import Episode, EpisodeStatus, SourceFormat
 from dqaf_tui.llm.client import OllamaClient
 from dqaf_tui.llm.config import OllamaSettings
 from dqaf_tui.llm.fallback import FallbackLog, with_fallback
-from dqaf_tui.llm.fusion import fuse
 from dqaf_tui.llm.health import HealthReport, ModelHealth
 from dqaf_tui.llm.references import ReferenceImage, load_reference_images
 from dqaf_tui.llm.selection import select_model_backends

@@ -50,3 +50,14 @@ def test_plan_completed_and_verdict() -> None:
     assert verdict(4, True) == "fail"
     assert verdict(0, False) == "fail"
     assert verdict(0, None) == "pass"
+
+
+def test_the_pass_limit_is_a_task_setting() -> None:
+    from dqaf_tui.task import Task
+
+    assert verdict(3, True) == "pass" and verdict(4, True) == "fail"
+    assert verdict(1, True, max_major=0) == "fail" and verdict(0, True, max_major=0) == "pass"
+    assert verdict(0, False, max_major=9) == "fail"       # an incomplete plan never passes
+    strict = Task.model_validate({"name": "t", "analysis": {"max_major_for_pass": 0}})
+    assert strict.analysis.max_major_for_pass == 0
+    assert Task(name="t").analysis.max_major_for_pass == 3

@@ -14,6 +14,7 @@ from textual.app import App, ComposeResult
 from textual.widgets._footer import FooterKey
 
 from dqaf_tui.report import Assessment, Evidence
+from dqaf_tui.runtime import tui_runtime
 from dqaf_tui.screens.episode import EpisodeScreen
 from dqaf_tui.screens.queue import QueueScreen
 from dqaf_tui.widgets.evidence_table import MAX_ROWS, EvidenceTable
@@ -196,11 +197,26 @@ async def test_wrapped_text_lays_out_only_when_its_height_changes() -> None:
 
 
 async def test_collector_freeze_lasts_as_long_as_the_app(tmp_path: Path) -> None:
+    """In run_app's runtime the app freezes the heap once its engine is ready, until
+    that runtime ends; then the heap is frozen only if it was before (by whatever ran
+    earlier: a freeze made elsewhere is left alone)."""
+    frozen_before = gc.get_freeze_count() > 0
+    app = make_app(tmp_path, auto_open=False)
+    with tui_runtime():
+        async with app.run_test(size=SIZE) as pilot:
+            await settle(pilot)
+            assert gc.get_freeze_count() > 0
+        assert gc.get_freeze_count() > 0, "until the runtime ends, not the app"
+    assert (gc.get_freeze_count() > 0) == frozen_before
+
+
+async def test_the_app_alone_leaves_the_collector_alone(tmp_path: Path) -> None:
+    frozen_before = gc.get_freeze_count() > 0
     app = make_app(tmp_path, auto_open=False)
     async with app.run_test(size=SIZE) as pilot:
         await settle(pilot)
-        assert gc.get_freeze_count() > 0
-    assert gc.get_freeze_count() == 0
+        assert (gc.get_freeze_count() > 0) == frozen_before
+    assert (gc.get_freeze_count() > 0) == frozen_before
 
 
 def test_text_without_spans_keeps_its_style() -> None:

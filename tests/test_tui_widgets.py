@@ -1,15 +1,17 @@
-"""The drawing functions of the widgets and the queue model, without an app."""
+"""The drawing functions of the widgets, the queue model and the frame reader, without
+an app."""
 
 from __future__ import annotations
 
 from test_tui_fakes import make_assessment
 
 from dqaf_tui.events import Alert, StateChanged
-from dqaf_tui.screens.queue_model import QueueModel, QueueRow
+from dqaf_tui.sources.frame_at import frame_at
+from dqaf_tui.watch.queue_model import QueueModel, QueueRow
 from dqaf_tui.widgets.evidence_detail import aligned_update, frame_time
 from dqaf_tui.widgets.evidence_table import ordered
 from dqaf_tui.widgets.feedback_panel import feedback_block
-from dqaf_tui.widgets.frame_view import read_frame
+from dqaf_tui.widgets.frame_view import frame_image
 from dqaf_tui.widgets.metric_rows import metric_line
 from dqaf_tui.widgets.progress_trace import braille_curve
 from dqaf_tui.widgets.timeline import GUTTER, column_of, runs
@@ -56,8 +58,10 @@ def test_feedback_block_says_what_where_and_change() -> None:
 
 
 def test_frame_of_a_missing_episode_is_a_caption_not_an_error(tmp_path) -> None:
-    image, caption = read_frame(tmp_path / "nowhere", 2.0)
-    assert image is None and "no camera" in caption
+    frame = frame_at(tmp_path / "nowhere", 2.0)
+    assert frame.image is None and "no camera" in frame.caption
+    image, caption = frame_image(tmp_path / "nowhere", 2.0)
+    assert image is None and caption == frame.caption
 
 
 def test_queue_model_filters_sorts_and_applies_events() -> None:
@@ -89,6 +93,8 @@ def test_frame_is_read_from_a_recorded_episode(tmp_path) -> None:
         img = np.full((48, 64, 3), 40 * i, dtype=np.uint8)
         writer.add(state, state, images={"color_0": img})
     writer.finish()
-    image, caption = read_frame(tmp_path / "episode_0001", 0.31)
-    assert image is not None and image.size == (64, 48)
-    assert caption == "color_0 at 0.3 s"
+    frame = frame_at(tmp_path / "episode_0001", 0.31)
+    assert frame.image is not None and frame.image.shape == (48, 64, 3)
+    assert frame.caption == "color_0 at 0.3 s"
+    image, caption = frame_image(tmp_path / "episode_0001", 0.31)
+    assert image is not None and image.size == (64, 48) and caption == frame.caption

@@ -2,6 +2,8 @@
 
 The deterministic writer, also the fallback for invalid model-written items. Contract:
 
+- A recording that cannot be judged (``unusable_recording``) gets one item only: what
+  is wrong with it, and "redo"; nothing else measured in it means anything.
 - Order (``method.md``): the task-completion gap (``incomplete``) first, then the other
   semantic anomalies (backtracking, progress drops, stalls), then threshold violations
   (``exceed``; major before minor), then near-threshold risks (``near``: per metric its
@@ -219,6 +221,13 @@ def _incomplete(c: _Ctx) -> tuple[str, str]:
     return what + ".", change
 
 
+def _unusable(c: _Ctx) -> tuple[str, str]:
+    detail = c.e.detail[:1].upper() + c.e.detail[1:] if c.e.detail else "It is unusable"
+    return (f"This take cannot be judged. {detail}.",
+            "Redo the take: record it again from the start, and stop the recording only "
+            "once the arm is back at rest.")
+
+
 def _lead_out(c: _Ctx) -> tuple[str, str]:
     what = (f"After the task the arms held still for {_num(c.e.value)} s before the "
             "recording stopped.")
@@ -235,13 +244,16 @@ def _generic(c: _Ctx) -> tuple[str, str]:
 _WRITERS: dict[str, Callable[[_Ctx], tuple[str, str]]] = {
     "action_saturation": _saturation, "ldlj": _ldlj, "gripper_chatter": _chatter,
     "static_fraction": _static, "stall": _stall, "incomplete": _incomplete,
-    "idle_lead_out": _lead_out,
+    "idle_lead_out": _lead_out, "unusable_recording": _unusable,
 }
 
 
 def tier(e: Evidence) -> int:
-    """Priority tier: 0 incomplete, 1 other semantic anomalies, 2 major exceedances,
-    3 minor exceedances, 4 near-threshold risks, 5 idle ends (``info``)."""
+    """Priority tier: 0 an unusable recording or an incomplete plan, 1 other semantic
+    anomalies, 2 major exceedances, 3 minor exceedances, 4 near-threshold risks, 5 idle
+    ends (``info``)."""
+    if e.metric == "unusable_recording":
+        return 0
     if e.status == "info":
         return 5
     if e.status == "near":
@@ -267,6 +279,9 @@ class TemplateFeedback:
 
     def write(self, assessment: Assessment, task: Task) -> list[FeedbackItem]:
         used: set[str] = set()  # coaching sentences already quoted
+        unusable = [e for e in assessment.evidence if e.metric == "unusable_recording"]
+        if unusable:  # nothing else said of such a take means anything
+            return [self.item(unusable, assessment, task, used)]
         groups = self.groups(assessment.evidence)
         coaching = [[e] for e in assessment.evidence if e.metric == "idle_lead_out"
                     and (e.value or 0.0) >= LONG_LEAD_OUT_S]

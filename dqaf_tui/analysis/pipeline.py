@@ -55,7 +55,6 @@ from dqaf_tui.report import (
     Quality,
     Segment,
     SemanticUpdate,
-    ThresholdInfo,
     Trim,
 )
 from dqaf_tui.task import Task
@@ -129,6 +128,31 @@ def _retraces(meas: TelemetryMeasurement) -> list[Retrace]:
     return find_retraces(inp.t, inp.arm_cmd)
 
 
+#: A take shorter than this (s) cannot be judged: no metric has a window to work on
+#: (the static fraction's speed window is 1 s) and no plan step can be done in it.
+MIN_JUDGEABLE_S = 1.0
+
+
+def _unusable(episode: Episode, meas: TelemetryMeasurement) -> list[Evidence]:
+    """The major ``unusable_recording`` item of a take that cannot be judged (no metric
+    could be computed, or shorter than ``MIN_JUDGEABLE_S``), saying why; else []."""
+    n, dur = episode.n_frames, episode.duration
+    if meas.measurable and dur >= MIN_JUDGEABLE_S:
+        return []
+    why = [f"the recording holds {n} frame{'s' if n != 1 else ''} ({dur:.2f} s)"]
+    if dur < MIN_JUDGEABLE_S:
+        why.append(f"too short to judge (at least {MIN_JUDGEABLE_S:g} s)")
+    if not meas.measurable:
+        why.append("no telemetry metric could be computed (no usable arm or hand samples)")
+    if episode.status.value == "aborted":
+        why.append("the recorder stopped writing before the end of the file")
+    return [Evidence(id="", kind="telemetry", metric="unusable_recording",
+                     value=round(dur, 3), status="exceed", severity="major",
+                     t_start=0.0, t_end=round(max(dur, 0.0), 3), source="telemetry",
+                     detail=": ".join(why[:1]) + (", " + "; ".join(why[1:]) if why[1:]
+                                                   else ""))]
+
+
 def _motion(meas: TelemetryMeasurement) -> Motion | None:
     """The arms' motion as the static fraction saw it (None when it is undefined)."""
     ev_static = meas.values.evidence["static_fraction"]
@@ -194,7 +218,7 @@ def assess(episode: Episode, task: Task, backends: Backends | None = None,
             except IncompatibleEpisodeError as e:
                 notes.append(f"no kinematic cross-check ({e})")
     if trace and kin_trace:
-        from dqaf_tui.llm.fusion import fuse
+        from dqaf_tui.analysis.fusion import fuse
 
         trace, fusion_notes = fuse(trace, kin_trace)
         notes += fusion_notes
@@ -209,7 +233,8 @@ def assess(episode: Episode, task: Task, backends: Backends | None = None,
     trim = _trim(meas)
     idle = ev.idle_ends(trim, episode.duration) if trim is not None else []
 
-    items = ev.number(ev.align(tele_items + idle + sem_items, trace))
+    unusable = _unusable(episode, meas)
+    items = ev.number(ev.align(tele_items + idle + sem_items + unusable, trace))
     errors = ErrorCounts(
         major=sum(1 for e in items if e.severity == "major" and e.status == "exceed"),
         minor=sum(1 for e in items if e.severity == "minor" and e.status == "exceed"))
@@ -221,14 +246,14 @@ def assess(episode: Episode, task: Task, backends: Backends | None = None,
     sem = sc.semantic_subscore(trace)
     completed = sc.plan_completed(trace, len(plan))
     joint = sc.weighted_score({**subs, "semantic": sem}, weights) if sem is not None else tele_score
-    verdict = sc.verdict(errors.major, completed)
+    verdict = sc.verdict(errors.major, completed, settings.max_major_for_pass)
     basis = "telemetry+semantic" if trace else "telemetry"
     warnings = list(dict.fromkeys([*episode.warnings, *meas.notes]))
-    if not meas.measurable:
+    if unusable:
         tele_score = joint = 0.0
         verdict, basis = "fail", "unmeasurable"
-        warnings.append("no telemetry metric could be computed (no usable arm or hand "
-                        "samples): the episode cannot be judged and does not pass")
+        warnings.append(f"{unusable[0].detail}: the episode cannot be judged and does "
+                        "not pass")
     rounded = {k: round(v, 4) for k, v in subs.items() if v is not None}
     if sem is not None:
         rounded["semantic"] = round(sem, 4)
@@ -244,7 +269,7 @@ def assess(episode: Episode, task: Task, backends: Backends | None = None,
                         semantic_score=None if sem is None else round(10 * sem, 3),
                         subscores=rounded),
         metrics={n: _num(v) for n, v in meas.episode_values.items()},
-        thresholds=_threshold_info(th),
+        thresholds=th.report_info(),
         segments=segments, semantic_trace=trace, kinematic_trace=kin_trace,
         evidence=items, errors=errors,
         verdict=verdict,  # type: ignore[arg-type]
@@ -299,13 +324,3 @@ def assess_many(episodes: Sequence[Episode], task: Task, backends: Backends | No
 def _name_for(backend: object, key: object, default: str) -> str:
     """What actually ran for this episode: a fallback wrapper knows (``name_for``)."""
     return str(backend.name_for(key)) if isinstance(backend, Attributed) else default
-
-
-def _threshold_info(th: ResolvedThresholds) -> ThresholdInfo:
-    return ThresholdInfo(
-        source=th.source,  # type: ignore[arg-type]
-        values={n: round(lv.theta, 6) for n, lv in th.values["episode"].items()},
-        spreads={n: round(lv.spread, 6) for n, lv in th.values["episode"].items()},
-        segment_values={n: round(lv.theta, 6) for n, lv in th.values["segment"].items()},
-        segment_spreads={n: round(lv.spread, 6) for n, lv in th.values["segment"].items()},
-        n_experts=th.n_experts, notes=th.notes)

@@ -13,7 +13,8 @@
 - ``q = 10 * sum(w_k phi_k) / sum(w_k)``; telemetry weights 1 each by default, the
   semantic subscore weight 2 (completing the task matters as much as two telemetry
   aspects); task files may override ``[analysis.weights]``.
-- Verdict: ``pass`` when major errors <= 3 and, with a trace, the plan was completed.
+- Verdict: ``pass`` when major errors <= 3 (a task may set another limit:
+  ``[analysis].max_major_for_pass``) and, with a trace, the plan was completed.
 """
 
 from __future__ import annotations
@@ -25,10 +26,10 @@ import numpy as np
 from dqaf_tui.analysis.metrics import METRICS
 from dqaf_tui.analysis.thresholds import Level
 from dqaf_tui.report import SemanticUpdate
+from dqaf_tui.task import MAX_MAJOR_FOR_PASS
 
 #: Each metric's weight (its ``weight``), and the semantic subscore's.
 DEFAULT_WEIGHTS = {**{name: m.weight for name, m in METRICS.items()}, "semantic": 2.0}
-MAX_MAJOR_FOR_PASS = 3
 PLAN_COMPLETE_PROGRESS = 90.0
 
 
@@ -82,5 +83,7 @@ def plan_completed(trace: Sequence[SemanticUpdate], plan_len: int) -> bool | Non
     return last.progress >= PLAN_COMPLETE_PROGRESS and (plan_len <= 0 or last.subtask >= plan_len)
 
 
-def verdict(major: int, completed: bool | None) -> str:
-    return "pass" if major <= MAX_MAJOR_FOR_PASS and completed is not False else "fail"
+def verdict(major: int, completed: bool | None, max_major: int = MAX_MAJOR_FOR_PASS) -> str:
+    """``pass`` when at most ``max_major`` major errors (the paper's 3, or the task's
+    ``[analysis].max_major_for_pass``) and the plan was not left incomplete."""
+    return "pass" if major <= max_major and completed is not False else "fail"

@@ -17,6 +17,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from dqaf_tui.analysis.metrics import METRICS, MetricConfig
+from dqaf_tui.report import ThresholdInfo
 from dqaf_tui.task import Task
 
 LEVELS = ("episode", "segment")
@@ -44,6 +45,18 @@ class ResolvedThresholds:
     def metric_config(self) -> MetricConfig:
         """The metric constants these thresholds were calibrated with."""
         return MetricConfig(static_min_run_s=self.min_run_s)
+
+    def report_info(self) -> ThresholdInfo:
+        """These thresholds as a report states them (``Assessment.thresholds``):
+        thresholds and spreads per level, rounded to 6 decimals."""
+        episode, segment = self.values["episode"], self.values["segment"]
+        return ThresholdInfo(
+            source=self.source,  # type: ignore[arg-type]
+            values={n: round(lv.theta, 6) for n, lv in episode.items()},
+            spreads={n: round(lv.spread, 6) for n, lv in episode.items()},
+            segment_values={n: round(lv.theta, 6) for n, lv in segment.items()},
+            segment_spreads={n: round(lv.spread, 6) for n, lv in segment.items()},
+            n_experts=self.n_experts, notes=self.notes)
 
 
 def default_spread(metric_name: str, theta: float, level: str = "segment") -> float:

@@ -6,5 +6,6 @@
 - :mod:`.table`: the per operator x task x condition table (paper, Table I);
 - :mod:`.curves`: learning curves with trailing rolling averages, and their plots;
 - :mod:`.validation`: agreement of the flags and the evidence with labelled episodes;
-- :mod:`.manifest`: filtered, deterministic manifests of episodes for curation.
+- :mod:`.manifest`: filtered, deterministic manifests of episodes for curation;
+- :mod:`.operator_progress`: one operator's progress per task, for the operator screen.
 """

@@ -19,35 +19,30 @@ storing it the way the watcher does (``upsert_episode(..., state="analyzing")`` 
 - **In progress**: an episode the store marks ``recording``/``analyzing`` whose files
   changed in the last :data:`QUIET_SECONDS` is left to the watcher and not counted.
 - An episode that cannot be read is marked ``failed`` with its reason and left out.
+
+The commands' side (options, progress on stderr, the records) is
+:mod:`dqaf_tui.commands.collect`.
 """
 
 from __future__ import annotations
 
-import argparse
-import sys
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from dqaf_tui.commands.common import (
-    add_episodes_option,
-    add_model_options,
-    checked_task_file,
-    model_options,
-)
 from dqaf_tui.episode import SourceFormat
 from dqaf_tui.errors import DqafError, UsageError
 from dqaf_tui.fingerprint import fingerprint
+from dqaf_tui.handles import FailedHandle, discover_all
 from dqaf_tui.session import Session
-from dqaf_tui.store import Store, default_state_dir
+from dqaf_tui.store import Store
 from dqaf_tui.task import Task
 from dqaf_tui.watch.discovery import key_of
 from dqaf_tui.watch.tracker import last_change_wall
 
 if TYPE_CHECKING:
-    from dqaf_tui.analytics.records import EpisodeRecord
     from dqaf_tui.sources.selection import EpisodeSelection
 
 QUIET_SECONDS = 30.0
@@ -55,35 +50,6 @@ _BUSY_STATES = ("recording", "analyzing")
 _THRESHOLD_FIELDS = ("source", "values", "spreads", "segment_values", "segment_spreads")
 
 Progress = Callable[[str], None]
-
-
-def add_store_options(p: argparse.ArgumentParser, task_help: str | None = None,
-                      task_metavar: str = "TASK.toml") -> None:
-    """``--state-dir``, ``--reassess``, ``--task``, ``--episodes``, ``--no-vlm`` and the
-    model options."""
-    p.add_argument("--state-dir", type=Path, metavar="S",
-                   help="state folder holding the store (default: DIR/.dqaf)")
-    p.add_argument("--reassess", action="store_true",
-                   help="assess every episode again, even when its assessment is current")
-    p.add_argument("--task", metavar=task_metavar, help=task_help or (
-        "task file for episodes still to assess (default: task.toml next to the episodes)"))
-    add_episodes_option(p)
-    add_model_options(p)
-
-
-def session_for(args: argparse.Namespace, task_file: Path | None) -> Session:
-    """The Session of an analytics command (no operator: these commands record none)."""
-    return Session(task_file=checked_task_file(task_file), models=model_options(args))
-
-
-def task_file_of(args: argparse.Namespace) -> Path | None:
-    """The ``--task`` file given, if any."""
-    task = getattr(args, "task", None)
-    return Path(task) if task else None
-
-
-def state_dir_of(root: Path, state_dir: Path | None) -> Path:
-    return Path(state_dir) if state_dir is not None else default_state_dir(root)
 
 
 @dataclass
@@ -98,10 +64,9 @@ class Collected:
 
 
 def _thresholds_changed(report: dict[str, Any], task: Task) -> bool:
-    from dqaf_tui.analysis.pipeline import _threshold_info
     from dqaf_tui.analysis.thresholds import resolve
 
-    now = _threshold_info(resolve(task)).model_dump(mode="json")
+    now = resolve(task).report_info().model_dump(mode="json")
     stored = report.get("thresholds")
     if not isinstance(stored, dict):
         return True
@@ -135,8 +100,6 @@ def collect(root: Path, session: Session, store: Store, *, reassess: bool = Fals
     """Assess into ``store`` every episode under ``root`` (of ``episodes`` if given)
     without a current assessment (see the module docstring). Raises DqafError when
     ``root`` holds no episode, UsageError when ``episodes`` cannot be selected there."""
-    from dqaf_tui.commands.common import FailedHandle, discover_all
-
     root = Path(root).resolve()
     if not root.exists():
         raise UsageError(f"{root}: no such folder")
@@ -192,29 +155,3 @@ def _mark_failed(store: Store, key: str, handle: Any, message: str) -> None:
     store.upsert_episode(key, handle.path, fp, str(handle.format), state="failed")
     store.set_state(key, "failed", message)
 
-
-def collect_records(args: argparse.Namespace, task_file: Path | None = None,
-                    ) -> tuple[Collected, list[EpisodeRecord]]:
-    """For a command: assess what is missing under ``args.dir`` into its store (with
-    ``task_file`` if given; progress and warnings on stderr) and return the records of
-    the episodes found there."""
-    from dqaf_tui.analytics.records import load_records
-    from dqaf_tui.commands.progress import ProgressReporter
-
-    root = Path(args.dir)
-    if not root.exists():
-        raise UsageError(f"{root}: no such folder")
-    if not root.is_dir() and args.state_dir is None:
-        raise UsageError(f"{root}: not a folder (name a state folder with --state-dir)")
-    session = session_for(args, task_file)
-    with Store.open(state_dir_of(args.dir, args.state_dir)) as store, \
-            ProgressReporter(enabled=sys.stderr.isatty()) as progress:
-        collected = collect(args.dir, session, store, reassess=args.reassess,
-                            progress=progress.advance,
-                            episodes=getattr(args, "episodes", None))
-        for key, message in collected.failures:
-            progress.warn(f"{key}: {message}")
-        for key in collected.in_progress:
-            progress.warn(f"{key}: still being recorded or analysed: left out")
-        records = load_records(store, collected.keys)
-    return collected, records

@@ -4,14 +4,11 @@ from __future__ import annotations
 
 import argparse
 import os
-from collections.abc import Iterator, Sequence
-from dataclasses import dataclass
 from pathlib import Path
 
-from dqaf_tui.episode import Episode
-from dqaf_tui.errors import DqafError, UsageError
+from dqaf_tui.errors import UsageError
 from dqaf_tui.session import ModelOptions, Session
-from dqaf_tui.sources.selection import EpisodeSelection, parse_selection, select_episodes
+from dqaf_tui.sources.selection import EpisodeSelection, parse_selection
 
 EPISODES_HELP = ("episodes of a LeRobot dataset by episode_index: N, A-B (inclusive), A- "
                  "(to the last), comma-separated, e.g. 0-5,9; an index the dataset lacks "
@@ -69,34 +66,3 @@ def session_from_args(args: argparse.Namespace) -> Session:
     return Session(task_file=checked_task_file(getattr(args, "task", None)),
                    models=model_options(args), operator=getattr(args, "operator", None))
 
-
-@dataclass
-class FailedHandle:
-    """A path that yields no episode: loading it raises the discovery error."""
-
-    id: str
-    path: Path
-    error: DqafError
-    format: str = "unknown"
-
-    def load(self) -> Episode:
-        raise self.error
-
-
-def discover_all(paths: Sequence[Path], session: Session,
-                 episodes: EpisodeSelection | None = None) -> Iterator:
-    """Episode handles of every path in order; a path without episodes yields a
-    handle whose ``load`` raises the error that lists what was looked for.
-    ``episodes`` (``--episodes``) filters each path's handles (``select_episodes``);
-    a selection the path cannot satisfy raises :class:`UsageError`."""
-    from dqaf_tui.sources.detect import discover
-
-    for path in paths:
-        try:
-            task, _ = session.task_for(path)
-            topics = task.mcap
-            found = discover(path, robot_hint=task.robot, mcap_topics=topics)
-        except DqafError as e:
-            yield FailedHandle(id=path.name or str(path), path=path, error=e)
-            continue
-        yield from select_episodes(found, episodes, path)

@@ -23,8 +23,9 @@ import argparse
 import sys
 from pathlib import Path
 
-from dqaf_tui.analytics.collect import add_store_options, collect_records
 from dqaf_tui.analytics.manifest import FORMATS
+from dqaf_tui.commands.collect import add_store_options, collect_records
+from dqaf_tui.commands.state_log import logged
 from dqaf_tui.errors import UsageError
 
 TASK_HELP = ("task name to keep, or a task file (*.toml): used to assess episodes still to "
@@ -63,6 +64,7 @@ def task_option(value: str | None) -> tuple[Path | None, str | None]:
     return path, load_task(path).name
 
 
+@logged
 def run(args: argparse.Namespace) -> int:
     from dqaf_tui.analytics.manifest import Filter, manifest_rows, serialize
 

@@ -24,15 +24,12 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from dqaf_tui.analytics.collect import (
-    Collected,
-    add_store_options,
-    collect_records,
-    task_file_of,
-)
+from dqaf_tui.analytics.collect import Collected
 from dqaf_tui.analytics.curves import LABELS, METRICS, WINDOW, Series, by_operator
 from dqaf_tui.analytics.records import is_expert
 from dqaf_tui.analytics.table import GroupRow
+from dqaf_tui.commands.collect import add_store_options, collect_records, task_file_of
+from dqaf_tui.commands.state_log import logged
 
 BARS = "▁▂▃▄▅▆▇█"
 DEFINITIONS = {
@@ -72,6 +69,7 @@ def gather(args: argparse.Namespace, include_experts: bool,
                                                                           include_experts)
 
 
+@logged
 def run(args: argparse.Namespace) -> int:
     collected, table, curves = gather(args, args.include_experts)
     plots = []

@@ -5,13 +5,9 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 from dqaf_tui.report import Assessment, ReadFailure
+from dqaf_tui.widgets.score_style import score_style
 
 SEVERITY_ORDER = {"major": 0, "minor": 1}
-
-
-def score_style(score: float) -> str:
-    """Colour band of a score: green >= 7, yellow >= 4, red below."""
-    return "green" if score >= 7.0 else "yellow" if score >= 4.0 else "red"
 
 
 def worst_evidence(a: Assessment) -> str:

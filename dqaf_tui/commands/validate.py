@@ -21,8 +21,9 @@ import json
 from pathlib import Path
 from typing import Any
 
-from dqaf_tui.analytics.collect import add_store_options, collect_records, task_file_of
 from dqaf_tui.analytics.validation import FLAGS
+from dqaf_tui.commands.collect import add_store_options, collect_records, task_file_of
+from dqaf_tui.commands.state_log import logged
 from dqaf_tui.errors import DqafError
 
 
@@ -39,6 +40,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(run=run)
 
 
+@logged
 def run(args: argparse.Namespace) -> int:
     from dqaf_tui.analytics.validation import match_records, read_labels, validate
 

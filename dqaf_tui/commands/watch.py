@@ -19,6 +19,7 @@ from pathlib import Path
 import orjson
 
 from dqaf_tui.commands.common import add_assessing_options, session_from_args
+from dqaf_tui.commands.state_log import logged
 from dqaf_tui.errors import UsageError
 
 
@@ -41,6 +42,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(run=run)
 
 
+@logged
 def run(args: argparse.Namespace) -> int:
     if not args.dir.is_dir():
         raise UsageError(f"{args.dir}: not a folder")

@@ -6,7 +6,6 @@
 - ``semantic``: :class:`~dqaf_tui.llm.semantic.VlmProgress` (``vlm:<model>``);
 - ``feedback``: :class:`~dqaf_tui.llm.feedback.LlmFeedback` (``llm:<model>``);
 - ``fallback``: ``with_fallback`` per stage, the episode deadline, the fallback log;
-- ``fusion``: ``fuse`` cross-checks the VLM trace against the kinematic one;
 - ``selection``: ``select_model_backends`` chooses the stages at start-up.
 
 Nothing is imported here, so importing the package costs nothing.

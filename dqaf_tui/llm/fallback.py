@@ -20,19 +20,22 @@ deadline (``client.deadline_scope``), and the fallbacks contact no server.
 
 from __future__ import annotations
 
+import logging
 import threading
 import time
 from collections import OrderedDict
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 from dqaf_tui.analysis.backends import FeedbackWriter, SemanticBackend
 from dqaf_tui.episode import Episode, EpisodeStatus
-from dqaf_tui.llm.client import deadline_scope
+from dqaf_tui.llm.client import LlmError, deadline_scope
 from dqaf_tui.llm.pool import run_bounded
 from dqaf_tui.report import Assessment, FeedbackItem, SemanticUpdate
 from dqaf_tui.task import Task
+
+logger = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
@@ -94,10 +97,19 @@ class _EpisodeState:
     disabled: str = ""
     updates: int = 0
     replaced: int = 0
+    logged: set[str] = field(default_factory=set)  # failure kinds already in the log
 
 
 def _kind(exc: BaseException) -> str:
     return str(getattr(exc, "kind", "") or type(exc).__name__)
+
+
+def _log_failure(what: str, exc: Exception) -> None:
+    """Log a model call the fallback replaces, with its traceback: a warning when the
+    model failed (:class:`LlmError`: server down, timeout, unusable answer), an error
+    for anything else (a bug on our side)."""
+    level = logging.WARNING if isinstance(exc, LlmError) else logging.ERROR
+    logger.log(level, "%s failed (%s): the fallback is used", what, _kind(exc), exc_info=exc)
 
 
 class FallbackSemantic:
@@ -152,11 +164,18 @@ class FallbackSemantic:
                 out = self.primary.update(episode, task, t)
         except Exception as e:  # any failure of the model stage falls back
             with self._lock:
+                first = _kind(e) not in st.logged  # logged once per kind and episode:
+                st.logged.add(_kind(e))            # the provenance notes count them all
                 st.failures_in_row += 1
-                if st.failures_in_row >= self.max_failures and not st.disabled:
+                disable = st.failures_in_row >= self.max_failures and not st.disabled
+                if disable:
                     st.disabled = (f"{st.failures_in_row} failed updates in a row, the "
                                    f"model is skipped for the rest of the episode "
                                    f"(last: {_kind(e)})")
+            if first:
+                _log_failure(f"semantic update of {episode.id} at t = {t:g} s", e)
+            if disable:
+                logger.warning("%s: %s", episode.id, st.disabled)
             return self._replace(episode, task, t, st, _kind(e), str(e))
         with self._lock:
             st.failures_in_row = 0
@@ -221,6 +240,7 @@ class FallbackFeedback:
             self._fell_back.discard(key)
             return items
         except Exception as e:  # any failure of the model stage falls back
+            _log_failure(f"feedback of {key}", e)
             self.log.add(FallbackEvent("feedback", key, _kind(e), str(e)))
             self._fell_back.add(key)
             return self.fallback.write(assessment, task)

@@ -6,7 +6,8 @@ after one health check per server and model set (cached for ``HEALTH_TTL_S``), r
 
 - ``semantic``: the VLM wrapped with the kinematic backend as per-update fallback
   (``with_fallback``), when the VLM is present and takes images and the task has a
-  plan; ``kinematic`` then keeps the embedded backend for the cross-check (``fusion``);
+  plan; ``kinematic`` then keeps the embedded backend for the cross-check
+  (``analysis.fusion``);
 - ``feedback``: the LLM writer wrapped with the template writer as fallback, when the
   feedback model is present;
 - ``notes``: why a model stage was not used.
@@ -19,6 +20,7 @@ provenance of what actually ran.
 from __future__ import annotations
 
 import dataclasses
+import logging
 import threading
 import time
 from typing import Any
@@ -26,6 +28,8 @@ from typing import Any
 from dqaf_tui.llm.config import DEFAULT_VLM, OllamaSettings
 from dqaf_tui.llm.health import HealthReport, check_health
 from dqaf_tui.task import Task
+
+logger = logging.getLogger(__name__)
 
 HEALTH_TTL_S = 60.0
 _health_cache: dict[tuple[str, tuple[str, ...]], tuple[float, HealthReport]] = {}
@@ -102,5 +106,8 @@ def select_model_backends(backends: Any, task: Task, models: Any,
         notes.append(f"LLM feedback not used: {why}; template feedback used")
     else:
         feedback = with_fallback(LlmFeedback(_client(s), s.feedback_model), feedback, log=log)
+    logger.info("task %s on %s: semantic %s, feedback %s%s", task.name, s.base_url,
+                getattr(semantic, "name", "none"), getattr(feedback, "name", "none"),
+                "".join(f"; {n}" for n in notes[len(backends.notes):]))
     return dataclasses.replace(backends, semantic=semantic, kinematic=kinematic,
                                feedback=feedback, notes=notes)

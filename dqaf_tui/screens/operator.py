@@ -6,13 +6,14 @@ the store): the summary of their assessed, non-expert episodes (episodes, succes
 rate, mean ± SEM), a Braille chart of each score and its 5-episode rolling average,
 the recurring major issues of their last ten episodes with the newest advice for
 each, and a table of the last fifteen episodes with rolling averages. The numbers come
-from the study analytics (:mod:`dqaf_tui.widgets.operator_data`); the store is read off
-the UI thread, again whenever a row changes while the screen is open.
+from the study analytics (:mod:`dqaf_tui.analytics.operator_progress`); the store is
+read off the UI thread, again whenever a row changes while the screen is open.
 """
 
 from __future__ import annotations
 
 import asyncio
+import logging
 from typing import Any, ClassVar, Protocol, cast
 
 from textual import work
@@ -24,11 +25,11 @@ from textual.widgets import Static
 
 from dqaf_tui import keymap as k
 from dqaf_tui.analytics.curves import WINDOW
+from dqaf_tui.analytics.operator_progress import ISSUE_WINDOW, OperatorProgress, read_views
 from dqaf_tui.screens.messages import RowsChanged
 from dqaf_tui.sources.detect import natural_key
 from dqaf_tui.widgets.key_footer import KeyFooter
 from dqaf_tui.widgets.operator_chart import OperatorChart
-from dqaf_tui.widgets.operator_data import ISSUE_WINDOW, OperatorProgress, read_views
 from dqaf_tui.widgets.operator_panels import (
     TABLE_ROWS,
     empty_text,
@@ -41,6 +42,8 @@ from dqaf_tui.widgets.status_bar import StatusBar
 from dqaf_tui.widgets.text_block import TextBlock
 
 SECTIONS = ("#operator-summary", "#operator-chart", "#operator-issues", "#operator-episodes")
+
+logger = logging.getLogger(__name__)
 
 
 class ProgressSource(Protocol):
@@ -132,6 +135,7 @@ class OperatorScreen(Screen[None]):
             views, start = await asyncio.to_thread(read_views, engine.store,
                                                    self.source.operator)
         except Exception as exc:  # a store error: say so, never crash the station
+            logger.exception("the operator screen cannot read the store")
             self.message = f"cannot read the store: {exc}"
             self.draw()
             return

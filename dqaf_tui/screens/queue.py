@@ -18,8 +18,8 @@ from textual.widgets import DataTable, Input
 
 from dqaf_tui import keymap as k
 from dqaf_tui.screens.messages import LiveChanged, RowsChanged
-from dqaf_tui.screens.queue_model import QueueRow
 from dqaf_tui.screens.station import Station
+from dqaf_tui.watch.queue_model import QueueRow
 from dqaf_tui.widgets.key_footer import KeyFooter
 from dqaf_tui.widgets.live_panel import LivePanel
 from dqaf_tui.widgets.queue_table import QueueTable

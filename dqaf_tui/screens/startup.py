@@ -3,13 +3,17 @@ already in its store and today's decision counts."""
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from datetime import date
 from pathlib import Path
 from typing import Any
 
-from dqaf_tui.screens.queue_model import QueueRow, load_rows
+from dqaf_tui.errors import DqafError
+from dqaf_tui.watch.queue_model import QueueRow, load_rows
+
+logger = logging.getLogger(__name__)
 
 EngineFactory = Callable[..., Any]
 
@@ -51,6 +55,7 @@ def open_engine(factory: EngineFactory | None, root: Path, session: Any,
     try:
         task, plan = task_summary(session, root)
     except Exception as exc:  # the task file's own message says what is wrong
+        logger.warning("task of %s: %s", root, exc, exc_info=not isinstance(exc, DqafError))
         task, plan = "task?", []
         problems.append(str(exc))
     if factory is None:

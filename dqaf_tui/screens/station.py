@@ -6,13 +6,16 @@ The app implements this protocol (screens never import the app module).
 
 from __future__ import annotations
 
+import logging
 import threading
 from collections import OrderedDict
 from dataclasses import dataclass
 from typing import Any, Protocol
 
 from dqaf_tui.report import Assessment
-from dqaf_tui.screens.queue_model import QueueModel, QueueRow, load_row
+from dqaf_tui.watch.queue_model import QueueModel, QueueRow, load_row
+
+logger = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
@@ -52,6 +55,8 @@ class DetailReader:
             try:
                 a = Assessment.model_validate(row.report)
             except ValueError as exc:  # pydantic's ValidationError: a report we cannot show
+                logger.warning("assessment %s of %s cannot be shown: %s", row.assessment_id,
+                               row.key, exc)
                 return EpisodeDetail(row, None, f"unreadable report ({exc.__class__.__name__})")
             with self._lock:
                 self._cache[row.assessment_id] = a

@@ -13,13 +13,13 @@ Threads:
 
 At start-up every episode is fingerprinted: an unchanged, already assessed episode is
 never analyzed twice; episodes left ``analyzing`` by a crash are resumed. One bad
-episode never stops the others: its failure is stored and reported as an event.
-Recordings are only read.
+episode never stops the others: its failure is stored and reported as an event, and
+logged with its traceback (``dqaf_tui.logs``). Recordings are only read.
 """
 
 from __future__ import annotations
 
-import contextlib
+import logging
 import queue
 import threading
 import time
@@ -43,6 +43,8 @@ from dqaf_tui.watch.discovery import episode_dir_of, key_of, scan
 from dqaf_tui.watch.live import LiveAssessment
 from dqaf_tui.watch.observer import start_observer
 from dqaf_tui.watch.tracker import ABORTED, COMPLETE, FAILED, RECORDING, Tracker, last_change_wall
+
+logger = logging.getLogger(__name__)
 
 
 class Engine:
@@ -78,6 +80,7 @@ class Engine:
                                         thread_name_prefix="dqaf-semantic")
         self._threads: list[threading.Thread] = []
         self._observer = None
+        self._logged: set[str] = set()  # repeating failures already logged (see _once)
         self.backends_status = "starting"
         self.observer_kind = "none"
 
@@ -93,6 +96,8 @@ class Engine:
             t = threading.Thread(target=target, name=name, daemon=True)
             t.start()
             self._threads.append(t)
+        logger.info("watching %s (%s), state in %s", self.root, self.observer_kind,
+                    self.state_dir)
 
     def stop(self) -> None:
         self._stop.set()
@@ -104,10 +109,23 @@ class Engine:
             t.join(timeout=5.0)
         self._pool.shutdown(wait=False, cancel_futures=True)
         self.store.close()
+        logger.info("stopped watching %s", self.root)
 
     def emit(self, event: Event) -> None:
-        with contextlib.suppress(Exception):  # a display problem must never stop the engine
+        try:
             self.on_event(event)
+        except Exception as e:  # a display problem must never stop the engine
+            if self._once(f"emit {type(e).__name__}"):  # events come many a second
+                logger.exception("passing on a %s event failed (later %s failures are "
+                                 "not logged)", type(event).__name__, type(e).__name__)
+
+    def _once(self, failure: str) -> bool:
+        """True the first time ``failure`` is seen: a failure that repeats every tick or
+        every event is logged once, not until the log rotates away everything else."""
+        if failure in self._logged:
+            return False
+        self._logged.add(failure)
+        return True
 
     def idle(self) -> bool:
         """True when nothing is recording, queued or being analyzed.
@@ -163,6 +181,7 @@ class Engine:
             task, source = self.session.task_for(d)
             return task.name, source
         except DqafError as e:
+            logger.warning("task of %s: %s", d, e)
             self.emit(EngineError(None, message=str(e)))
             return None, "error"
 
@@ -176,6 +195,9 @@ class Engine:
         except DqafError:
             return
         self.backends_status = describe_backends(backends, self.session.models.enabled)
+        logger.info("backends: %s (semantic %s, feedback %s)%s", self.backends_status,
+                    backends.semantic.name if backends.semantic else "none",
+                    backends.feedback.name, "".join(f"; {n}" for n in backends.notes))
         self.emit(BackendsChanged(None, semantic=backends.semantic.name if backends.semantic
                                   else "none", feedback=backends.feedback.name,
                                   detail=self.backends_status))
@@ -202,6 +224,8 @@ class Engine:
                     if not tr.finished:
                         self._tick(key, tr)
             except Exception as e:  # keep watching whatever happened to one episode
+                if self._once(f"loop {type(e).__name__}: {e}"):
+                    logger.exception("watch loop (logged once)")
                 self.emit(EngineError(None, message=f"watch loop: {type(e).__name__}: {e}"))
 
     def _drain_dirty(self) -> None:
@@ -227,6 +251,7 @@ class Engine:
             self._busy.add(key)
             self._queue.put(key)
         elif state == FAILED:
+            logger.warning("%s failed: %s", key, tr.reason or "failed")
             self.emit(EngineError(key, message=tr.reason or "failed"))
 
     def _feed_live(self, key: str, tr: Tracker) -> None:
@@ -252,6 +277,10 @@ class Engine:
                 if self._stop.is_set():
                     return  # stopping: the store may be closed; resumed at the next start
                 reason = str(e) if isinstance(e, DqafError) else f"{type(e).__name__}: {e}"
+                # a reader's DqafError says it all; anything else is a bug: keep its trace
+                logger.log(logging.WARNING if isinstance(e, DqafError) else logging.ERROR,
+                           "assessing %s failed: %s", key, reason,
+                           exc_info=not isinstance(e, DqafError))
                 self.store.set_state(key, FAILED, reason)
                 self.emit(StateChanged(key, state=FAILED, reason=reason))
                 self.emit(EngineError(key, message=reason))

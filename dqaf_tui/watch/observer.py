@@ -8,11 +8,14 @@ asked, watchdog's polling observer takes over.
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Callable
 from pathlib import Path
 
 from watchdog.events import FileSystemEvent, FileSystemEventHandler
 from watchdog.observers.api import BaseObserver
+
+logger = logging.getLogger(__name__)
 
 
 class _Handler(FileSystemEventHandler):
@@ -41,8 +44,8 @@ def start_observer(root: Path, callback: Callable[[Path], None], use_polling: bo
             obs.schedule(handler, str(root), recursive=True)
             obs.start()
             return obs, "inotify"
-        except OSError:
-            pass  # inotify unavailable or its watch limit exhausted: poll instead
+        except OSError as e:  # inotify unavailable or its watch limit exhausted: poll instead
+            logger.warning("inotify cannot watch %s (%s): polling instead", root, e)
     obs = PollingObserver(timeout=poll_seconds)
     obs.schedule(handler, str(root), recursive=True)
     obs.start()

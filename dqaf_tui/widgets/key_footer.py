@@ -7,6 +7,10 @@ one compares what it would show with what it shows: the same keys with other key
 enabled only dim or undim the keys concerned; the same keys, the same states do
 nothing; only a different set of keys (another screen's, a remapped key) recomposes.
 Signals arriving before the footer got round to the last one are merged.
+
+It leans on Textual's private ``FooterKey`` and its ``_disabled``: Textual is pinned
+exactly for it (``pyproject.toml``), and ``tests/test_key_footer.py`` checks that it
+shows the same keys in the same states as the stock ``Footer`` would.
 """
 
 from __future__ import annotations

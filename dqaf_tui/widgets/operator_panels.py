@@ -1,6 +1,6 @@
 """The text panels of the operator progress screen: title, summary, issues, episodes.
 
-Each is a function of an :class:`~dqaf_tui.widgets.operator_data.OperatorProgress`
+Each is a function of an :class:`~dqaf_tui.analytics.operator_progress.OperatorProgress`
 returning rich Text in fixed columns that fit 78 cells (an 80-column terminal).
 """
 
@@ -9,7 +9,7 @@ from __future__ import annotations
 from rich.text import Text
 
 from dqaf_tui.analytics.curves import WINDOW
-from dqaf_tui.widgets.operator_data import ISSUE_WINDOW, OperatorProgress
+from dqaf_tui.analytics.operator_progress import ISSUE_WINDOW, OperatorProgress
 
 TABLE_ROWS = 15
 KEY_WIDTH = 20

@@ -15,9 +15,9 @@ from rich.text import Text
 from textual.binding import Binding
 from textual.widgets import DataTable
 
-from dqaf_tui.commands.summary import score_style
 from dqaf_tui.events import LiveUpdate
-from dqaf_tui.screens.queue_model import QueueRow
+from dqaf_tui.watch.queue_model import QueueRow
+from dqaf_tui.widgets.score_style import score_style
 
 COLUMNS = (("episode", "episode"), ("task", "task"), ("state", "state"), ("dur", "dur"),
            ("score", "score"), ("verdict", "verdict"), ("M/m", "errors"), ("decision", "decision"))

@@ -5,8 +5,8 @@ from __future__ import annotations
 from rich.text import Text
 from textual.widget import Widget
 
-from dqaf_tui.commands.summary import score_style
 from dqaf_tui.report import Assessment
+from dqaf_tui.widgets.score_style import score_style
 
 DECISION_STYLES = {"accept": "bold green", "redo": "bold magenta"}
 

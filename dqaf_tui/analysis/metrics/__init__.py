@@ -104,6 +104,8 @@ EVIDENCE_TEXTS: dict[str, MetricTexts] = {
                             "pause stop hesitate stuck keep moving"),
     "incomplete": MetricTexts.of("incomplete", "the task is not finished",
                                  "finish complete end all last"),
+    "unusable_recording": MetricTexts.of("recording", "the recording cannot be judged",
+                                         "redo record again recording start"),
     "idle_lead_in": MetricTexts.of("lead-in", "the arms wait before starting",
                                    "start begin wait ready"),
     "idle_lead_out": MetricTexts.of("lead-out", "the arms wait after the task",

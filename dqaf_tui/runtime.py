@@ -1,0 +1,125 @@
+"""The interpreter settings a run changes, each a context manager that restores them.
+
+Only the entry points enter them: :func:`cli_runtime` wraps every command
+(``cli.main``), :func:`tui_runtime` the operator TUI (``app.run_app``). Code below them
+changes none of these settings; it may only say when the heap of a run is built
+(:func:`freeze_heap`), which does nothing outside such a block (a library caller's
+garbage collector is left as it is).
+
+- **BLAS threads** (:func:`blas_threads`): the analysis works on small arrays, so a
+  pool of BLAS threads spinning on every core gains nothing there and takes the CPU
+  from the operator's screen and from the worker processes of ``analyze``.
+- **Thread switch interval** (:func:`switch_interval`): the engine's threads share
+  the interpreter with the TUI's event loop; 1 ms (the default is 5 ms) lets a key
+  press reach the screen sooner while an analysis runs (``bench/bench_tui.py``:
+  median 126 -> 86 ms with a busy thread).
+- **Frozen heap** (:func:`frozen_heap`, :func:`freeze_heap`): what a run builds at
+  start-up (modules, the task, the episode handles; the TUI's widgets and rows) lives
+  as long as the run. Frozen, the cyclic collector's full passes no longer walk it
+  with the interpreter lock held (on the TUI, a 50-100 ms stall of the screen every
+  few dozen key presses; 20-30 ms without it), and forked workers do not write to the
+  pages that hold it, which stay shared.
+"""
+
+from __future__ import annotations
+
+import gc
+import os
+import sys
+from collections.abc import Iterator
+from contextlib import AbstractContextManager, contextmanager, nullcontext
+
+#: The variables OpenBLAS, OpenMP and MKL read, once, when they are loaded.
+BLAS_ENV = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+#: The TUI's thread switch interval, in seconds (module docstring).
+UI_SWITCH_INTERVAL_S = 0.001
+
+#: How many :func:`frozen_heap` blocks are open (entered by the entry points' thread).
+_open_blocks = 0
+
+
+@contextmanager
+def blas_threads(limit: int = 1) -> Iterator[None]:
+    """BLAS on at most ``limit`` threads inside the block; what the user set in the
+    environment wins.
+
+    For the libraries loaded inside the block, through the environment
+    (:data:`BLAS_ENV`, read once when a library loads): each variable not set is set,
+    and removed on leaving. For those loaded already (numpy imported before the
+    block), through threadpoolctl when the user set none of the variables: it limits
+    them and gives them their own limits back on leaving."""
+    added = [var for var in BLAS_ENV if var not in os.environ]
+    for var in added:
+        os.environ[var] = str(limit)
+    limiter: AbstractContextManager[object] = nullcontext()
+    # Without numpy nothing is loaded yet: no need to import threadpoolctl and scan the
+    # process's libraries (``cli.main`` enters this before anything imports numpy).
+    if "numpy" in sys.modules and len(added) == len(BLAS_ENV):
+        from threadpoolctl import threadpool_limits
+
+        limiter = threadpool_limits(limits=limit)
+    try:
+        with limiter:
+            yield
+    finally:
+        for var in added:
+            os.environ.pop(var, None)
+
+
+@contextmanager
+def switch_interval(seconds: float) -> Iterator[None]:
+    """``sys.setswitchinterval(seconds)`` inside the block, the previous interval after."""
+    previous = sys.getswitchinterval()
+    sys.setswitchinterval(seconds)
+    try:
+        yield
+    finally:
+        sys.setswitchinterval(previous)
+
+
+@contextmanager
+def frozen_heap(*, exiting: bool = False) -> Iterator[None]:
+    """A block in which :func:`freeze_heap` may freeze the heap; on leaving it, the heap
+    is unfrozen if it was not frozen on entering.
+
+    So nested blocks restore what each found, and a heap frozen by code outside these
+    blocks stays as it was: the block freezes nothing more (the collector cannot give
+    back only part of its permanent generation). ``exiting``: the process ends with
+    the block (the ``dqaf-tui`` program), so the heap stays frozen: unfreezing it would
+    only make the interpreter's last collections walk all of it (35 ms at the end of
+    ``analyze`` over 100 episodes)."""
+    global _open_blocks
+    was_frozen = gc.get_freeze_count() > 0
+    _open_blocks += 1
+    try:
+        yield
+    finally:
+        _open_blocks -= 1
+        if not (was_frozen or exiting) and gc.get_freeze_count() > 0:
+            gc.unfreeze()
+
+
+def freeze_heap() -> None:
+    """Inside a :func:`frozen_heap` block, move every object alive now into the
+    collector's permanent generation, until the block ends: once, when what lives as
+    long as the run is built (module docstring). Outside such a block, or when the
+    heap is frozen already, nothing."""
+    if _open_blocks and gc.get_freeze_count() == 0:
+        gc.freeze()
+
+
+@contextmanager
+def cli_runtime(*, exiting: bool = False) -> Iterator[None]:
+    """What every command runs in (``cli.main``): BLAS on one thread, and a heap that
+    the command may freeze once it has built what lives until its end (``exiting``:
+    see :func:`frozen_heap`)."""
+    with blas_threads(1), frozen_heap(exiting=exiting):
+        yield
+
+
+@contextmanager
+def tui_runtime() -> Iterator[None]:
+    """What the operator TUI runs in (``app.run_app``): the UI's switch interval, and a
+    heap the app freezes once the engine has started."""
+    with switch_interval(UI_SWITCH_INTERVAL_S), frozen_heap():
+        yield
