@@ -25,10 +25,24 @@ import numpy as np
 from dqaf_tui.robots import ARMS, HANDS, BodyPart, RobotProfile
 
 
-class EpisodeStatus(StrEnum):
+class EpisodeState(StrEnum):
+    """Where an episode is, from its first file to its assessment: the one list of
+    states the readers, the watcher, the store and the screens share.
+
+    An :class:`Episode` read from disk is ``COMPLETE`` (its file ends as the format
+    requires), ``ABORTED`` (it stops mid-file and nothing is writing it any more) or
+    ``RECORDING`` (still being written); the watcher and the store also know the
+    episode before it is read (``DISCOVERED``) and around its assessment
+    (``ANALYZING``, ``ASSESSED``, ``FAILED``).
+    """
+
+    DISCOVERED = "discovered"
+    RECORDING = "recording"
     COMPLETE = "complete"
     ABORTED = "aborted"
-    RECORDING = "recording"
+    ANALYZING = "analyzing"
+    ASSESSED = "assessed"
+    FAILED = "failed"
 
 
 class SourceFormat(StrEnum):
@@ -65,7 +79,7 @@ class Episode:
     t: np.ndarray
     state: np.ndarray
     command: np.ndarray
-    status: EpisodeStatus = EpisodeStatus.COMPLETE
+    status: EpisodeState = EpisodeState.COMPLETE
     frames: dict[str, FrameSource] = field(default_factory=dict)
     warnings: list[str] = field(default_factory=list)
     task_text: str | None = None

@@ -12,6 +12,8 @@ import time
 from dataclasses import asdict, dataclass, field
 from typing import Any, ClassVar
 
+from dqaf_tui.episode import EpisodeState
+
 
 @dataclass(frozen=True)
 class Event:
@@ -31,15 +33,15 @@ class Discovered(Event):
     kind: ClassVar[str] = "discovered"
     path: str
     task: str | None = None
-    state: str = "discovered"
+    state: EpisodeState = EpisodeState.DISCOVERED
 
 
 @dataclass(frozen=True)
 class StateChanged(Event):
-    """``state`` in recording, complete, aborted, analyzing, assessed, failed."""
+    """A new state of the episode (never ``discovered``: that is :class:`Discovered`)."""
 
     kind: ClassVar[str] = "state"
-    state: str
+    state: EpisodeState
     reason: str | None = None
 
 

@@ -14,8 +14,8 @@ from analytics_fixtures import simulated_task
 from dqaf_tui.analytics.collect import collect
 from dqaf_tui.cli import main
 from dqaf_tui.session import Session
-from dqaf_tui.store import Store
-from dqaf_tui.watch.discovery import key_of, scan
+from dqaf_tui.store import Store, episode_key
+from dqaf_tui.watch.discovery import scan
 
 
 @pytest.fixture(scope="module")
@@ -30,7 +30,7 @@ def task_dir(pristine: Path, tmp_path: Path) -> Path:
 
 def test_assesses_missing_then_reuses(task_dir: Path, tmp_path: Path) -> None:
     root = task_dir.resolve()
-    watcher_keys = [key_of(root, d) for d in scan(root)]
+    watcher_keys = [episode_key(root, d) for d in scan(root)]
     with Store.open(tmp_path / "state") as store:
         first = collect(task_dir, Session(), store)
         assert sorted(first.assessed) == sorted(watcher_keys)

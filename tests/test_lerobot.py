@@ -20,7 +20,7 @@ from fixtures_writers import (
     write_video,
 )
 
-from dqaf_tui.episode import EpisodeStatus, SourceFormat
+from dqaf_tui.episode import EpisodeState, SourceFormat
 from dqaf_tui.errors import EpisodeReadError
 from dqaf_tui.robots import get_profile
 from dqaf_tui.sources.lerobot import LeRobotDataset, read_lerobot_dataset, read_lerobot_episode
@@ -49,7 +49,7 @@ def test_v21_reads_every_episode_with_restarting_time(tmp_path: Path) -> None:
     got = list(read_lerobot_dataset(root))
     assert [e.id for e in got] == ["episode_000000", "episode_000001", "episode_000002"]
     for ep, src in zip(got, eps, strict=True):
-        assert ep.source_format is SourceFormat.LEROBOT and ep.status is EpisodeStatus.COMPLETE
+        assert ep.source_format is SourceFormat.LEROBOT and ep.status is EpisodeState.COMPLETE
         assert ep.robot.name == "g1_inspire" and ep.fps == 30.0
         assert ep.t[0] == 0.0 and ep.n_frames == src.n
         np.testing.assert_allclose(ep.t, f32(src.t), atol=1e-7)

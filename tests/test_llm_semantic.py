@@ -25,7 +25,7 @@ import pytest
 from ollama_server import FakeOllama, Fault, always, closed_port, fail_after
 
 from dqaf_tui.analysis.fusion import fuse
-from dqaf_tui.episode import Episode, EpisodeStatus, SourceFormat
+from dqaf_tui.episode import Episode, EpisodeState, SourceFormat
 from dqaf_tui.llm.client import OllamaClient
 from dqaf_tui.llm.config import OllamaSettings
 from dqaf_tui.llm.fallback import FallbackLog, with_fallback
@@ -277,7 +277,7 @@ def test_live_updates_while_recording_are_not_cut_by_the_deadline(
         server: FakeOllama, episode: Episode) -> None:
     server.answer, server.delay = answer_by_time, 0.1
     sem = fallback_for(vlm(server), deadline_s=0.25)
-    recording = dataclasses.replace(episode, status=EpisodeStatus.RECORDING)
+    recording = dataclasses.replace(episode, status=EpisodeState.RECORDING)
     live = [sem.update(recording, TASK, t) for t in (1.0, 2.5, 4.0, 5.5)]  # 0.4 s > 0.25
     assert [(u.subtask, u.source) for u in live] == [(1, "vlm"), (2, "vlm"), (2, "vlm"),
                                                      (3, "vlm")]

@@ -210,11 +210,11 @@ def test_a_model_call_replaced_by_the_fallback_is_logged_once_with_its_traceback
         caplog: pytest.LogCaptureFixture) -> None:
     from types import SimpleNamespace
 
-    from dqaf_tui.episode import EpisodeStatus
+    from dqaf_tui.episode import EpisodeState
     from dqaf_tui.llm.fallback import FallbackSemantic
 
     backend = FallbackSemantic(_Crashing(), _Steady(), max_failures=5)
-    episode = SimpleNamespace(id="ep1", status=EpisodeStatus.COMPLETE)
+    episode = SimpleNamespace(id="ep1", status=EpisodeState.COMPLETE)
     with caplog.at_level(logging.INFO, logger="dqaf_tui"):
         for t in (1.0, 2.0, 3.0):
             assert backend.update(episode, None, t).source == "kinematic"  # type: ignore[arg-type]

@@ -16,7 +16,7 @@ from fixtures_writers import (
     write_mcap,
 )
 
-from dqaf_tui.episode import EpisodeStatus, SourceFormat
+from dqaf_tui.episode import EpisodeState, SourceFormat
 from dqaf_tui.errors import EpisodeReadError
 from dqaf_tui.sources.mcap_source import read_mcap_episode
 from dqaf_tui.task import McapTopics
@@ -43,7 +43,7 @@ def test_state_and_command_read_exactly(tmp_path: Path, encoding: str) -> None:
     path = write_mcap(tmp_path / "ep_0003.mcap", src, NAMES, encoding=encoding)  # type: ignore[arg-type]
     ep = read_mcap_episode(path)
     assert ep.id == "ep_0003" and ep.source_format is SourceFormat.MCAP
-    assert ep.status is EpisodeStatus.COMPLETE and ep.warnings == []
+    assert ep.status is EpisodeState.COMPLETE and ep.warnings == []
     assert ep.robot.name == "g1_inspire" and ep.fps == 30.0
     np.testing.assert_allclose(ep.t, src.t, atol=1e-9)
     np.testing.assert_array_equal(ep.state, src.state)
@@ -151,7 +151,7 @@ def test_truncated_files_recover_every_complete_record(tmp_path: Path, encoding:
         cut = tmp_path / f"cut{frac}.mcap"
         cut.write_bytes(full[:int(len(full) * frac)])
         ep = read_mcap_episode(cut)
-        assert ep.status is EpisodeStatus.ABORTED
+        assert ep.status is EpisodeState.ABORTED
         n = recovered(ep.warnings)
         assert n is not None and 0 < n <= 2 * src.n, ep.warnings
         counts.append(n)
@@ -163,7 +163,7 @@ def test_truncated_files_recover_every_complete_record(tmp_path: Path, encoding:
     cut = tmp_path / "minus1.mcap"
     cut.write_bytes(full[:-1])  # only the closing magic is damaged: all messages kept
     ep = read_mcap_episode(cut)
-    assert ep.status is EpisodeStatus.ABORTED and recovered(ep.warnings) == 2 * src.n
+    assert ep.status is EpisodeState.ABORTED and recovered(ep.warnings) == 2 * src.n
     np.testing.assert_array_equal(ep.command, src.command)
 
 
@@ -171,7 +171,7 @@ def test_unfinished_file_is_aborted_with_its_complete_chunks(tmp_path: Path) -> 
     src = synthetic_episode(n=200, seed=8)
     path = write_mcap(tmp_path / "a.mcap", src, NAMES, chunk_size=4000, finish=False)
     ep = read_mcap_episode(path)
-    assert ep.status is EpisodeStatus.ABORTED
+    assert ep.status is EpisodeState.ABORTED
     n = recovered(ep.warnings)  # the chunk being built when the writer stopped is lost
     assert n is not None and 2 * src.n - 10 < n < 2 * src.n
     assert src.n - 10 < ep.n_frames <= src.n

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from dqaf_tui.episode import EpisodeStatus
+from dqaf_tui.episode import EpisodeState
 from dqaf_tui.robots import ARMS, BodyPart, HandType
 from dqaf_tui.simulate import (
     Defect,
@@ -64,7 +64,7 @@ def test_written_episode_reads_back_identically(tmp_path: Path) -> None:
     spec = EpisodeSpec(seed=4, duration=1.5, cameras=("color_0", "color_2"))
     sim = write_episode(spec, tmp_path / "episode_0001")
     ep = read_unitree_episode(tmp_path / "episode_0001", robot="g1_inspire")
-    assert ep.status is EpisodeStatus.COMPLETE
+    assert ep.status is EpisodeState.COMPLETE
     assert ep.n_frames == sim.n_frames == round(1.5 * 30)
     assert ep.fps == 30.0
     np.testing.assert_array_equal(ep.t, sim.t)
@@ -90,7 +90,7 @@ def test_recorder_variants_read_back(tmp_path: Path, style: str, keys: str,
                        images=False)
     sim = write_episode(spec, tmp_path / "ep")
     ep = read_unitree_episode(tmp_path / "ep", robot=sim.robot.name)
-    assert ep.status is EpisodeStatus.COMPLETE and ep.n_frames == sim.n_frames
+    assert ep.status is EpisodeState.COMPLETE and ep.n_frames == sim.n_frames
     np.testing.assert_array_equal(ep.command, sim.command)
     np.testing.assert_array_equal(ep.state, sim.state)
 
@@ -297,7 +297,7 @@ def test_sample_task_folder() -> None:
     assert task.name == "pick_can" and task.robot == "g1_inspire" and len(task.plan) == 5
     assert task.reference is not None and task.reference.episode is not None
     ref = read_unitree_episode(task.reference.episode, robot=task.robot)
-    assert ref.status is EpisodeStatus.COMPLETE and "color_0" in ref.frames
+    assert ref.status is EpisodeState.COMPLETE and "color_0" in ref.frames
     assert all(f.t <= ref.duration for f in task.reference.frames)
     experts = sorted((SAMPLES / "experts").glob("episode_*"))
     assert len(experts) == 5
@@ -308,7 +308,7 @@ def test_sample_task_folder() -> None:
     assert any(r["label"] == "good" for r in rows)
     for name in episodes:
         ep = read_unitree_episode(SAMPLES / name, robot=task.robot)
-        assert ep.status is EpisodeStatus.COMPLETE and len(ep.frames["color_0"]) > 0
+        assert ep.status is EpisodeState.COMPLETE and len(ep.frames["color_0"]) > 0
     for f in task.reference.frames:  # every captioned instant has its image
         cam = ref.frames["color_0"]
         assert abs(cam.times()[cam.nearest(f.t)] - f.t) < 1e-6

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from recorder_fixtures import add_frame, checksums, expected, record, write_raw
 
-from dqaf_tui.episode import EpisodeStatus
+from dqaf_tui.episode import EpisodeState
 from dqaf_tui.errors import EpisodeReadError
 from dqaf_tui.simulate.recorder import RecorderWriter
 from dqaf_tui.sources.unitree_json import (
@@ -49,7 +49,7 @@ def _check_cut(folder: Path, raw: bytes, cut: int, ends: list[int], full) -> int
         assert "holds no complete frame" in str(e) or "is empty" in str(e)
         return "error"
     assert ep.n_frames == n_complete, cut
-    assert ep.status is EpisodeStatus.ABORTED, cut
+    assert ep.status is EpisodeState.ABORTED, cut
     np.testing.assert_array_equal(ep.state, full.state[:n_complete])
     np.testing.assert_array_equal(ep.command, full.command[:n_complete])
     assert not any("malformed" in w for w in ep.warnings), (cut, ep.warnings)
@@ -74,15 +74,15 @@ def test_unterminated_file_cut_at_every_byte(tmp_path, monkeypatch):
     for cut in [*range(0, len(raw), 23), ends[0] + 1, ends[0] + 2, ends[1] + 2]:  # real files
         (folder / "data.json").write_bytes(raw[:cut])
         _check_cut(folder, raw, cut, ends, full)
-    assert _read_cut(folder, raw, len(raw)).status is EpisodeStatus.COMPLETE
+    assert _read_cut(folder, raw, len(raw)).status is EpisodeState.COMPLETE
 
 
 def test_unterminated_status_recording_when_asked(tmp_path):
     folder = tmp_path / "ep"
     raw, ends = _recorded_with_ends(folder, 3, ending="rewards")
     for cut in (ends[1], ends[1] + 1, ends[1] + 2, ends[2] + 4, len(raw) - 1, len(raw) - 3):
-        ep = _read_cut(folder, raw, cut, unterminated=EpisodeStatus.RECORDING)
-        assert ep.status is EpisodeStatus.RECORDING
+        ep = _read_cut(folder, raw, cut, unterminated=EpisodeState.RECORDING)
+        assert ep.status is EpisodeState.RECORDING
         assert ep.n_frames == sum(e <= cut for e in ends)
         assert any("still recording" in w for w in ep.warnings)
 
@@ -103,7 +103,7 @@ def test_at_once_file_cut_while_being_written(tmp_path):
         except EpisodeReadError:
             assert n_complete == 0
             continue
-        assert ep.status is EpisodeStatus.ABORTED and ep.n_frames == n_complete, cut
+        assert ep.status is EpisodeState.ABORTED and ep.n_frames == n_complete, cut
         np.testing.assert_array_equal(ep.state, full.state[:n_complete])
         assert not any("malformed" in w for w in ep.warnings)
         counts.add(n_complete)
@@ -178,7 +178,7 @@ def test_invalid_utf8_in_the_text_is_replaced_and_reported(tmp_path):
     raw = w.json_path.read_bytes().replace(b"Pick up the can", b"Pick \xff\xfe the can")
     w.json_path.write_bytes(raw)
     ep = read_unitree_episode(tmp_path / "ep")
-    assert ep.status is EpisodeStatus.COMPLETE and ep.n_frames == 3
+    assert ep.status is EpisodeState.COMPLETE and ep.n_frames == 3
     assert ep.task_text == "Pick \ufffd\ufffd the can on the table."
     assert "data.json holds invalid UTF-8 bytes (replaced by U+FFFD)" in ep.warnings
     np.testing.assert_array_equal(ep.state, expected([0, 1, 2], 6)[0])
@@ -188,7 +188,7 @@ def test_garbage_after_the_data_array(tmp_path):
     w = record(tmp_path / "ep", n=3, finish=False)
     write_raw(w, "\n]\nGARBAGE")
     ep = read_unitree_episode(tmp_path / "ep")
-    assert ep.n_frames == 3 and ep.status is EpisodeStatus.ABORTED
+    assert ep.n_frames == 3 and ep.status is EpisodeState.ABORTED
     assert any("unexpected character 'G'" in x for x in ep.warnings)
 
 
@@ -196,7 +196,7 @@ def test_garbage_frame_at_the_end_of_an_unterminated_file(tmp_path):
     w = record(tmp_path / "ep", n=3, finish=False)
     write_raw(w, ",\n{\n    \"idx\": 3, oops\n}")
     ep = read_unitree_episode(tmp_path / "ep")
-    assert ep.n_frames == 3 and ep.status is EpisodeStatus.ABORTED
+    assert ep.n_frames == 3 and ep.status is EpisodeState.ABORTED
     assert any("malformed frame after the frame with idx 2" in x for x in ep.warnings)
 
 
@@ -205,7 +205,7 @@ def test_nul_bytes_left_by_a_crash_after_the_last_frame(tmp_path):
     with open(w.json_path, "ab") as f:
         f.write(b"\x00" * 4096)  # size updated, data never written (no fsync)
     ep = read_unitree_episode(tmp_path / "ep")
-    assert ep.n_frames == 3 and ep.status is EpisodeStatus.ABORTED
+    assert ep.n_frames == 3 and ep.status is EpisodeState.ABORTED
     np.testing.assert_array_equal(ep.state, expected([0, 1, 2], 6)[0])
 
 

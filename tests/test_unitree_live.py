@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from recorder_fixtures import add_frame, expected, item, raw_frame, record, write_raw
 
-from dqaf_tui.episode import EpisodeStatus
+from dqaf_tui.episode import EpisodeState
 from dqaf_tui.errors import EpisodeReadError
 from dqaf_tui.simulate.recorder import RecorderWriter
 from dqaf_tui.sources.unitree_json import UnitreeLiveReader, read_unitree_episode
@@ -42,12 +42,12 @@ def test_frame_by_frame_growth_matches_the_full_read(tmp_path, ending):
         assert live.tail.bytes_read == size and live.tail.pending_chars == 0
         if i == 3:
             mid = live.episode()
-            assert mid.status is EpisodeStatus.RECORDING and mid.n_frames == 4
+            assert mid.status is EpisodeState.RECORDING and mid.n_frames == 4
     w.finish()
     assert live.poll() == 0 and live.terminated
     ep = live.episode()
     full = read_unitree_episode(tmp_path / "ep")
-    assert ep.status is EpisodeStatus.COMPLETE and full.status is EpisodeStatus.COMPLETE
+    assert ep.status is EpisodeState.COMPLETE and full.status is EpisodeState.COMPLETE
     _same(ep, full)
     assert ep.warnings == full.warnings
     assert live.poll() == 0  # a terminated file is not read again
@@ -103,7 +103,7 @@ def test_byte_by_byte_growth_of_a_nan_file(tmp_path):
     raw = w.json_path.read_bytes()
     live = _grow_in_pieces(tmp_path, raw, list(range(len(raw))))
     ep = live.episode()
-    assert ep.status is EpisodeStatus.COMPLETE and ep.n_frames == 2 and ep.task_text == GOAL
+    assert ep.status is EpisodeState.COMPLETE and ep.n_frames == 2 and ep.task_text == GOAL
     full = read_unitree_episode(src)
     np.testing.assert_array_equal(ep.state, full.state)
     assert np.isnan(ep.state[1, 22]) and ep.state[0, 22] == 0.5
@@ -134,7 +134,7 @@ def test_malformed_frame_in_a_growing_file_is_skipped(tmp_path):
     np.testing.assert_array_equal(ep.state, st)
     np.testing.assert_array_equal(ep.command, cm)
     np.testing.assert_allclose(ep.t, np.array(idxs) / 30.0)
-    assert ep.status is EpisodeStatus.COMPLETE
+    assert ep.status is EpisodeState.COMPLETE
     assert any(w.startswith("malformed frame after the frame with idx 2 (") for w in ep.warnings)
     assert any("after the frame with idx 6 is a list, not a frame object" in w
                for w in ep.warnings)
@@ -188,7 +188,7 @@ def test_file_that_shrinks_stops_reading(tmp_path):
     w.json_path.write_text(json.dumps({"info": {}, "data": []}))
     assert live.poll() == 0
     ep = live.episode()
-    assert ep.n_frames == 4 and ep.status is EpisodeStatus.RECORDING
+    assert ep.n_frames == 4 and ep.status is EpisodeState.RECORDING
     assert any("became shorter" in x for x in ep.warnings)
     assert live.tail.broken
 

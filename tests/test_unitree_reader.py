@@ -10,7 +10,7 @@ import orjson
 import pytest
 from recorder_fixtures import CAMS4, add_frame, expected, item, raw_frame, record, write_raw
 
-from dqaf_tui.episode import EpisodeStatus, SourceFormat
+from dqaf_tui.episode import EpisodeState, SourceFormat
 from dqaf_tui.errors import EpisodeReadError
 from dqaf_tui.simulate.recorder import RecorderWriter
 from dqaf_tui.sources.frames import JpegFrames
@@ -31,7 +31,7 @@ def test_incremental_complete_both_endings(tmp_path, ending):
     assert raw.endswith(tail)
     ep = read_unitree_episode(tmp_path / "ep")
     st, cm = expected(list(range(6)), 6)
-    assert ep.status is EpisodeStatus.COMPLETE
+    assert ep.status is EpisodeState.COMPLETE
     assert ep.source_format is SourceFormat.UNITREE_JSON
     assert ep.robot.name == "g1_inspire" and ep.state.shape == (6, 26)
     np.testing.assert_array_equal(ep.state, st)
@@ -51,7 +51,7 @@ def test_at_once_file(tmp_path):
     assert b'\n        {\n            "idx": 0' in w.json_path.read_bytes()  # nested layout
     ep = read_unitree_episode(tmp_path / "ep")
     st, cm = expected(list(range(5)), 7)
-    assert ep.status is EpisodeStatus.COMPLETE and ep.robot.name == "g1_dex3"
+    assert ep.status is EpisodeState.COMPLETE and ep.robot.name == "g1_dex3"
     np.testing.assert_array_equal(ep.state, st)
     np.testing.assert_array_equal(ep.command, cm)
 
@@ -66,7 +66,7 @@ def test_at_once_with_nan_literals(tmp_path):
     with pytest.raises(orjson.JSONDecodeError):
         orjson.loads(w.json_path.read_bytes())
     ep = read_unitree_episode(tmp_path / "ep")
-    assert ep.status is EpisodeStatus.COMPLETE and ep.n_frames == 4
+    assert ep.status is EpisodeState.COMPLETE and ep.n_frames == 4
     assert np.isnan(ep.state[2, 0]) and np.isfinite(ep.state[[0, 1, 3]]).all()
     assert "1 frames with NaN or infinite values in states.left_arm.qpos" in ep.warnings
 
@@ -268,7 +268,7 @@ def test_data_entry_that_is_not_an_object(tmp_path, entry):
         add_frame(w, i, 6)
     w.finish()
     ep = read_unitree_episode(tmp_path / "ep")
-    assert ep.status is EpisodeStatus.COMPLETE
+    assert ep.status is EpisodeState.COMPLETE
     np.testing.assert_array_equal(ep.state, expected([0, 1, 2, 3], 6)[0])
     assert "1 data entries are not frame objects; skipped" in ep.warnings
 
@@ -290,7 +290,7 @@ def test_nan_and_infinity_literals(tmp_path):
     with pytest.raises(orjson.JSONDecodeError):
         orjson.loads(raw)
     ep = read_unitree_episode(tmp_path / "ep")
-    assert ep.status is EpisodeStatus.COMPLETE and ep.n_frames == 5
+    assert ep.status is EpisodeState.COMPLETE and ep.n_frames == 5
     st, cm = expected(list(range(5)), 6)
     st[1, 3] = np.nan
     cm[3, 20:22] = [np.inf, -np.inf]

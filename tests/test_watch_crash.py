@@ -38,8 +38,8 @@ from dqaf_tui.fingerprint import fingerprint
 from dqaf_tui.report import Assessment
 from dqaf_tui.simulate import EpisodeSpec, simulate, write_episode
 from dqaf_tui.simulate.recorder import RecorderWriter
-from dqaf_tui.store import Store
-from dqaf_tui.watch.discovery import key_of, scan
+from dqaf_tui.store import Store, episode_key
+from dqaf_tui.watch.discovery import scan
 
 pytestmark = pytest.mark.slow
 
@@ -148,7 +148,7 @@ def test_watcher_killed_at_random_moments_loses_and_corrupts_nothing(tmp_path: P
     logs.mkdir()
     task_dir = root / TASK
     simulate(task_dir, n_good=3, n_bad=2, n_experts=1, seed=SEED % 1000, images=False)
-    frames = {key_of(root, d): len(json.loads((d / "data.json").read_bytes())["data"])
+    frames = {episode_key(root, d): len(json.loads((d / "data.json").read_bytes())["data"])
               for d in scan(root)}
     (task_dir / "episode_0090").mkdir()
     (task_dir / "episode_0090" / "data.json").write_text("this is not a recording")
@@ -195,7 +195,7 @@ def test_watcher_killed_at_random_moments_loses_and_corrupts_nothing(tmp_path: P
     assert checksums(root) == written, "the watcher changed the recordings"
     shutil.rmtree(tmp_path / "expected")
 
-    keys = {key_of(root, d): d for d in scan(root)}
+    keys = {episode_key(root, d): d for d in scan(root)}
     assert set(keys) == set(frames) | set(BROKEN)
     with Store.open(state) as store:
         rows = {r.key: r for r in store.episodes()}

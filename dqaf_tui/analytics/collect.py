@@ -3,7 +3,7 @@
 ``report``, ``validate`` and ``export`` use the assessments already in the store of the
 folder's state directory (``DIR/.dqaf`` or ``--state-dir``) and assess whatever is
 missing or outdated, the way ``analyze`` assesses (same Session, same ``assess``) and
-storing it the way the watcher does (``upsert_episode(..., state="analyzing")`` then
+storing it the way the watcher does (``upsert_episode(..., state=ANALYZING)`` then
 ``add_assessment``).
 
 - **Episodes**: everything :func:`dqaf_tui.sources.detect.discover` finds under DIR;
@@ -11,8 +11,8 @@ storing it the way the watcher does (``upsert_episode(..., state="analyzing")`` 
   (``dqaf_tui.sources.selection``: a usage error when DIR holds other episodes or
   lacks an index), so the command's results cover those episodes only.
 - **Key**: the key the store already has for that path (so a sub-folder of a watched
-  tree reuses the watcher's keys), else the path relative to DIR (``key_of``, as the
-  watcher names it); an episode of a LeRobot dataset is ``<dataset>/<episode id>``.
+  tree reuses the watcher's keys), else the path relative to DIR (``store.episode_key``,
+  as the watcher names it); an episode of a LeRobot dataset is ``<dataset>/<episode id>``.
 - **Outdated**: the content fingerprint or the report layout changed
   (``Store.needs_analysis``), or the thresholds the task resolves to now differ from
   those stored in the report (e.g. the task was calibrated since), or ``--reassess``.
@@ -32,21 +32,20 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from dqaf_tui.episode import SourceFormat
+from dqaf_tui.episode import EpisodeState, SourceFormat
 from dqaf_tui.errors import DqafError, UsageError
 from dqaf_tui.fingerprint import fingerprint
 from dqaf_tui.handles import FailedHandle, discover_all
 from dqaf_tui.session import Session
-from dqaf_tui.store import Store
+from dqaf_tui.sources.unitree_json import last_change_wall
+from dqaf_tui.store import Store, episode_key
 from dqaf_tui.task import Task
-from dqaf_tui.watch.discovery import key_of
-from dqaf_tui.watch.tracker import last_change_wall
 
 if TYPE_CHECKING:
     from dqaf_tui.sources.selection import EpisodeSelection
 
 QUIET_SECONDS = 30.0
-_BUSY_STATES = ("recording", "analyzing")
+_BUSY_STATES = (EpisodeState.RECORDING, EpisodeState.ANALYZING)
 _THRESHOLD_FIELDS = ("source", "values", "spreads", "segment_values", "segment_spreads")
 
 Progress = Callable[[str], None]
@@ -88,7 +87,7 @@ class _Keys:
             known = [k for k in known if k == ident or k.endswith("/" + ident)]
         if len(known) == 1:
             return known[0]
-        rel = key_of(self.root, path)
+        rel = episode_key(self.root, path)
         if fmt is SourceFormat.LEROBOT:
             return ident if rel == "." else f"{rel}/{ident}"
         return rel
@@ -141,7 +140,7 @@ def _assess_if_needed(key: str, handle: Any, session: Session, store: Store, rea
     episode = handle.load()
     report = assess(episode, task, session.backends_for(task), session.context(source))
     store.upsert_episode(key, path, fp, episode.source_format.value, task=task.name,
-                         operator=session.operator, state="analyzing")
+                         operator=session.operator, state=EpisodeState.ANALYZING)
     store.add_assessment(key, report.model_dump(mode="json"), fp)
     out.assessed.append(key)
     return True
@@ -152,6 +151,6 @@ def _mark_failed(store: Store, key: str, handle: Any, message: str) -> None:
         fp = fingerprint(handle.path)
     except OSError:
         fp = "missing"
-    store.upsert_episode(key, handle.path, fp, str(handle.format), state="failed")
-    store.set_state(key, "failed", message)
+    store.upsert_episode(key, handle.path, fp, str(handle.format), state=EpisodeState.FAILED)
+    store.set_state(key, EpisodeState.FAILED, message)
 

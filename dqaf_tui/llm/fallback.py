@@ -29,7 +29,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from dqaf_tui.analysis.backends import FeedbackWriter, SemanticBackend
-from dqaf_tui.episode import Episode, EpisodeStatus
+from dqaf_tui.episode import Episode, EpisodeState
 from dqaf_tui.llm.client import LlmError, deadline_scope
 from dqaf_tui.llm.pool import run_bounded
 from dqaf_tui.report import Assessment, FeedbackItem, SemanticUpdate
@@ -146,7 +146,7 @@ class FallbackSemantic:
         now = time.monotonic()
         with self._lock:
             st = self._states.get(episode.id) or self._new(episode.id)
-            if st.deadline is None and episode.status is not EpisodeStatus.RECORDING:
+            if st.deadline is None and episode.status is not EpisodeState.RECORDING:
                 st.deadline = now + self.deadline_s
             st.updates += 1
             if st.disabled:

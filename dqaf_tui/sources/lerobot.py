@@ -28,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-from dqaf_tui.episode import Episode, EpisodeStatus, SourceFormat
+from dqaf_tui.episode import Episode, EpisodeState, SourceFormat
 from dqaf_tui.errors import EpisodeReadError
 from dqaf_tui.sources.lerobot_meta import (
     EpisodeMeta,
@@ -179,7 +179,7 @@ class LeRobotDataset:
         ep = Episode(id=f"episode_{meta.index:06d}", path=self.root,
                      source_format=SourceFormat.LEROBOT, robot=mapping.profile, fps=self.fps,
                      t=t, state=mapping.apply(state_raw), command=command,
-                     status=EpisodeStatus.COMPLETE, frames=dict(frames), task_text=task,
+                     status=EpisodeState.COMPLETE, frames=dict(frames), task_text=task,
                      meta={"episode_index": meta.index, "data_file": str(meta.data_file),
                            "codebase_version": self.version, "robot_type": self.robot_type,
                            "tasks": list(meta.tasks)})

@@ -37,7 +37,7 @@ from typing import Any
 
 import numpy as np
 
-from dqaf_tui.episode import Episode, EpisodeStatus, SourceFormat
+from dqaf_tui.episode import Episode, EpisodeState, SourceFormat
 from dqaf_tui.errors import EpisodeReadError
 from dqaf_tui.sources.frames import downscale
 from dqaf_tui.sources.lerobot_meta import JointMapping, columns_for, map_joints
@@ -355,7 +355,7 @@ def read_mcap_episode(path: Path | str, robot_hint: str | None = None,
                                            scan.schemas.get(ch.schema_id))
     ep = Episode(id=path.stem, path=path, source_format=SourceFormat.MCAP, robot=prof,
                  fps=fps, t=t, state=state, command=command,
-                 status=EpisodeStatus.COMPLETE if scan.complete else EpisodeStatus.ABORTED,
+                 status=EpisodeState.COMPLETE if scan.complete else EpisodeState.ABORTED,
                  frames=dict(frames), meta=meta)
     for w in warnings:
         ep.warn(w)

@@ -37,7 +37,7 @@ from typing import Any
 import numpy as np
 import orjson
 
-from dqaf_tui.episode import Episode, EpisodeStatus, SourceFormat
+from dqaf_tui.episode import Episode, EpisodeState, SourceFormat
 from dqaf_tui.errors import EpisodeReadError
 from dqaf_tui.robots import HANDS, PART_ORDER, BodyPart, RobotProfile, profile_for_ee_length
 from dqaf_tui.sources.frames import JpegFrames
@@ -55,6 +55,18 @@ _ABSENT = object()
 #: Frames looked at to tell the hand type from the recorded end-effector length.
 _ROBOT_SAMPLE = 50
 DEFAULT_FPS = 30.0
+
+
+def last_change_wall(path: Path) -> float:
+    """Wall-clock time of the latest write to an episode folder's data.json or colors/
+    (0 when neither is there): how long ago the recorder last wrote."""
+    times = []
+    for p in (path / DATA_FILE, path / "colors"):
+        try:
+            times.append(os.stat(p).st_mtime)
+        except OSError:
+            continue
+    return max(times, default=0.0)
 
 
 def is_unitree_episode(path: Path | str) -> bool:
@@ -287,7 +299,7 @@ def _fps(header: dict[str, Any], notes: list[str]) -> float:
 
 
 def _build(folder: Path, header: dict[str, Any], rows: FrameRows,
-           status: EpisodeStatus, extra: list[str]) -> Episode:
+           status: EpisodeState, extra: list[str]) -> Episode:
     rows.flush()
     if rows.robot is None or not rows.idx:
         why = f" ({'; '.join(extra)})" if extra else ""
@@ -363,7 +375,7 @@ def _check_folder(folder: Path) -> Path:
 
 
 def read_unitree_episode(folder: Path | str, robot: str | None = None,
-                         unterminated: EpisodeStatus = EpisodeStatus.ABORTED) -> Episode:
+                         unterminated: EpisodeState = EpisodeState.ABORTED) -> Episode:
     """Read one episode folder.
 
     ``robot`` is a profile name hint (from the task file). A file that does not end
@@ -381,7 +393,7 @@ def read_unitree_episode(folder: Path | str, robot: str | None = None,
     with paused_gc():
         if (cols := decode_typed(raw, robot)) is not None:
             return _build(folder, cols.header, FrameRows.of_columns(cols, robot, data),
-                          EpisodeStatus.COMPLETE, [])
+                          EpisodeState.COMPLETE, [])
         try:
             doc = orjson.loads(raw)
         except orjson.JSONDecodeError:
@@ -389,13 +401,13 @@ def read_unitree_episode(folder: Path | str, robot: str | None = None,
         rows = FrameRows(robot_hint=robot, path=data)
         if isinstance(doc, dict) and isinstance(doc.get("data"), list):
             rows.add(doc["data"])
-            return _build(folder, doc, rows, EpisodeStatus.COMPLETE, [])
+            return _build(folder, doc, rows, EpisodeState.COMPLETE, [])
         tail = DataJsonTail(data)
         rows.add(tail.feed(raw))
     ep = _build(folder, tail.header, rows,
-                EpisodeStatus.COMPLETE if tail.terminated else unterminated, tail.problems)
+                EpisodeState.COMPLETE if tail.terminated else unterminated, tail.problems)
     if not tail.terminated:
-        cause = "recorder killed" if unterminated is EpisodeStatus.ABORTED else "still recording"
+        cause = "recorder killed" if unterminated is EpisodeState.ABORTED else "still recording"
         ep.warn(f"data.json is unterminated: read {ep.n_frames} complete frames ({cause})")
         if tail.pending_chars:
             ep.warn(f"data.json ends with {tail.pending_chars} characters that do not "
@@ -435,5 +447,5 @@ class UnitreeLiveReader:
         return len(self.rows.idx)
 
     def episode(self) -> Episode:
-        status = EpisodeStatus.COMPLETE if self.tail.terminated else EpisodeStatus.RECORDING
+        status = EpisodeState.COMPLETE if self.tail.terminated else EpisodeState.RECORDING
         return _build(self.folder, self.tail.header, self.rows, status, list(self.tail.problems))

@@ -14,19 +14,8 @@ from datetime import UTC, datetime
 from enum import StrEnum
 from typing import Any
 
+from dqaf_tui.episode import EpisodeState
 from dqaf_tui.errors import DqafError
-
-
-class EpisodeState(StrEnum):
-    """Where an episode is between its first file and its assessment."""
-
-    DISCOVERED = "discovered"
-    RECORDING = "recording"
-    COMPLETE = "complete"
-    ABORTED = "aborted"
-    ANALYZING = "analyzing"
-    ASSESSED = "assessed"
-    FAILED = "failed"
 
 
 class DecisionAction(StrEnum):

@@ -27,10 +27,6 @@ def is_episode_dir(path: Path) -> bool:
     return path.name.startswith("episode_") and (path / "colors").is_dir()
 
 
-def key_of(root: Path, episode_dir: Path) -> str:
-    return episode_dir.relative_to(root).as_posix()
-
-
 def scan(root: Path) -> Iterator[Path]:
     """Every episode folder under ``root`` (``root`` itself included), sorted by path."""
     if is_episode_dir(root):

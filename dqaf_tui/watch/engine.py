@@ -27,6 +27,7 @@ from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
+from dqaf_tui.episode import EpisodeState
 from dqaf_tui.errors import DqafError
 from dqaf_tui.events import (
     Assessed,
@@ -38,11 +39,12 @@ from dqaf_tui.events import (
 )
 from dqaf_tui.fingerprint import fingerprint
 from dqaf_tui.session import Session, describe_backends
-from dqaf_tui.store import Store
-from dqaf_tui.watch.discovery import episode_dir_of, key_of, scan
+from dqaf_tui.sources.unitree_json import last_change_wall
+from dqaf_tui.store import Store, episode_key
+from dqaf_tui.watch.discovery import episode_dir_of, scan
 from dqaf_tui.watch.live import LiveAssessment
 from dqaf_tui.watch.observer import start_observer
-from dqaf_tui.watch.tracker import ABORTED, COMPLETE, FAILED, RECORDING, Tracker, last_change_wall
+from dqaf_tui.watch.tracker import Tracker
 
 logger = logging.getLogger(__name__)
 
@@ -88,7 +90,8 @@ class Engine:
 
     def start(self) -> None:
         for key in self.store.resume():
-            self.emit(StateChanged(key, state="complete", reason="resumed after a restart"))
+            self.emit(StateChanged(key, state=EpisodeState.COMPLETE,
+                                   reason="resumed after a restart"))
         self._observer, self.observer_kind = start_observer(self.root, self._mark_dirty,
                                                             self.use_polling)
         self.rescan()
@@ -136,8 +139,8 @@ class Engine:
         its analysis ends, so no hand-over between the two looks idle."""
         trackers = list(self.trackers.values())
         return (not self._busy and self._queue.empty()
-                and all(t.state == FAILED for t in trackers)
-                and not self.store.episodes(state="analyzing"))
+                and all(t.state == EpisodeState.FAILED for t in trackers)
+                and not self.store.episodes(state=EpisodeState.ANALYZING))
 
     # --- discovery ----------------------------------------------------------------
 
@@ -152,7 +155,7 @@ class Engine:
             self._consider(d)
 
     def _consider(self, d: Path) -> None:
-        key = key_of(self.root, d)
+        key = episode_key(self.root, d)
         if key in self._busy or (key in self.trackers and not self.trackers[key].finished):
             return
         fp = fingerprint(d)
@@ -163,14 +166,14 @@ class Engine:
         self._describe_backends(d)
         if row is None or row.fingerprint != fp:
             self.store.upsert_episode(key, d, fp, "unitree_json", task=task,
-                                      operator=self.session.operator, state=RECORDING)
+                                      operator=self.session.operator, state=EpisodeState.RECORDING)
         if key not in self._known:
             self._known.add(key)
             self.emit(Discovered(key, path=str(d), task=task,
-                                 state=row.state if row is not None else RECORDING))
+                                 state=row.state if row is not None else EpisodeState.RECORDING))
         if not self.store.needs_analysis(key, fp):
-            if row is not None and row.state != "assessed":
-                self.store.set_state(key, "assessed")
+            if row is not None and row.state != EpisodeState.ASSESSED:
+                self.store.set_state(key, EpisodeState.ASSESSED)
             return
         self._announced.discard(key)
         self.trackers[key] = Tracker(key, d, self.quiet_seconds, robot=self._robot(d))
@@ -242,15 +245,15 @@ class Engine:
             self._announced.add(key)
             self.store.set_state(key, state, tr.reason)
             self.emit(StateChanged(key, state=state, reason=tr.reason))
-        if state == RECORDING and tr.new_frames and self.live:
+        if state == EpisodeState.RECORDING and tr.new_frames and self.live:
             now = time.monotonic()
             if now - self._live_at.get(key, 0.0) >= self.live_every_seconds:
                 self._live_at[key] = now
                 self._feed_live(key, tr)
-        if state in (COMPLETE, ABORTED):
+        if state in (EpisodeState.COMPLETE, EpisodeState.ABORTED):
             self._busy.add(key)
             self._queue.put(key)
-        elif state == FAILED:
+        elif state == EpisodeState.FAILED:
             logger.warning("%s failed: %s", key, tr.reason or "failed")
             self.emit(EngineError(key, message=tr.reason or "failed"))
 
@@ -281,8 +284,8 @@ class Engine:
                 logger.log(logging.WARNING if isinstance(e, DqafError) else logging.ERROR,
                            "assessing %s failed: %s", key, reason,
                            exc_info=not isinstance(e, DqafError))
-                self.store.set_state(key, FAILED, reason)
-                self.emit(StateChanged(key, state=FAILED, reason=reason))
+                self.store.set_state(key, EpisodeState.FAILED, reason)
+                self.emit(StateChanged(key, state=EpisodeState.FAILED, reason=reason))
                 self.emit(EngineError(key, message=reason))
             finally:
                 self._busy.discard(key)
@@ -291,8 +294,8 @@ class Engine:
         from dqaf_tui.analysis.pipeline import assess
 
         tr = self.trackers.pop(key)
-        self.store.set_state(key, "analyzing")
-        self.emit(StateChanged(key, state="analyzing"))
+        self.store.set_state(key, EpisodeState.ANALYZING)
+        self.emit(StateChanged(key, state=EpisodeState.ANALYZING))
         ep = tr.episode()
         if ep is None:
             why = "; ".join(tr.problems)
@@ -305,7 +308,7 @@ class Engine:
             report = assess(ep, task, self.session.backends_for(task), self.session.context(source))
         fp = fingerprint(tr.path)
         self.store.upsert_episode(key, tr.path, fp, ep.source_format.value, task=task.name,
-                                  operator=self.session.operator, state="analyzing")
+                                  operator=self.session.operator, state=EpisodeState.ANALYZING)
         aid = self.store.add_assessment(key, report.model_dump(mode="json"), fp)
         latency = max(0.0, time.time() - last_change_wall(tr.path))
         self.emit(Assessed(key, assessment_id=aid, latency_s=round(latency, 3), summary={

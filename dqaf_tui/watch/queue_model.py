@@ -13,6 +13,7 @@ from dataclasses import dataclass, field, replace
 from datetime import datetime
 from typing import Any, Literal
 
+from dqaf_tui.episode import EpisodeState
 from dqaf_tui.events import (
     Alert,
     Assessed,
@@ -37,7 +38,7 @@ class QueueRow:
     key: str
     path: str = ""
     task: str | None = None
-    state: str = "discovered"
+    state: EpisodeState = EpisodeState.DISCOVERED
     reason: str | None = None
     duration_s: float | None = None
     frames: int | None = None
@@ -69,7 +70,7 @@ def load_row(store: Any, key: str) -> QueueRow | None:
         return None
     latest = store.latest_assessment(key)
     decision = store.current_decision(key)
-    row = QueueRow(key=ep.key, path=ep.path, task=ep.task, state=str(ep.state),
+    row = QueueRow(key=ep.key, path=ep.path, task=ep.task, state=EpisodeState(ep.state),
                    reason=ep.failure_reason, duration_s=ep.duration_s, frames=ep.frames,
                    first_seen=ep.first_seen)
     if latest is not None:
@@ -132,7 +133,7 @@ class QueueModel:
     def put(self, row: QueueRow) -> None:
         """Store a row; live data ends once the episode is no longer recording."""
         self.rows[row.key] = row
-        if row.state not in ("recording", "discovered"):
+        if row.state not in (EpisodeState.RECORDING, EpisodeState.DISCOVERED):
             self.live.pop(row.key, None)
 
     def set_state(self, key: str, state: str, reason: str | None = None) -> None:
@@ -164,7 +165,7 @@ class QueueModel:
                                                state=ev.state))
         elif isinstance(ev, StateChanged):
             self.set_state(key, ev.state, ev.reason)
-            if ev.state == "failed":
+            if ev.state == EpisodeState.FAILED:
                 self.errors[key] = ev.reason or "analysis failed"
                 return Applied(key=key, notice=(self.errors[key], key, "error"))
         elif isinstance(ev, Alert):
@@ -180,7 +181,7 @@ class QueueModel:
         """Store the newest live updates; returns the keys that had no row yet."""
         unknown = {key for key in updates if key not in self.rows}
         for key in unknown:
-            self.rows[key] = QueueRow(key=key, state="recording")
+            self.rows[key] = QueueRow(key=key, state=EpisodeState.RECORDING)
         self.live.update(updates)
         return unknown
 

@@ -14,17 +14,15 @@ appended since the last one.
 
 from __future__ import annotations
 
-import contextlib
 import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from dqaf_tui.episode import Episode
+from dqaf_tui.episode import Episode, EpisodeState
 from dqaf_tui.errors import EpisodeReadError
-from dqaf_tui.sources.unitree_json import DATA_FILE, UnitreeLiveReader
+from dqaf_tui.sources.unitree_json import DATA_FILE, UnitreeLiveReader, last_change_wall
 
-RECORDING, COMPLETE, ABORTED, FAILED = "recording", "complete", "aborted", "failed"
 _UNSEEN = (-2, 0, 0)  # no signature read yet
 
 
@@ -42,15 +40,6 @@ def signature(path: Path) -> tuple[int, int, int]:
     return size, mtime, cmt
 
 
-def last_change_wall(path: Path) -> float:
-    """Wall-clock time of the latest write to data.json or colors/ (0 when absent)."""
-    times = []
-    for p in (path / DATA_FILE, path / "colors"):
-        with contextlib.suppress(OSError):
-            times.append(os.stat(p).st_mtime)
-    return max(times, default=0.0)
-
-
 @dataclass
 class Tracker:
     """Follows one episode folder until it is complete, aborted or failed."""
@@ -59,7 +48,7 @@ class Tracker:
     path: Path
     quiet_seconds: float = 5.0
     robot: str | None = None
-    state: str = RECORDING
+    state: EpisodeState = EpisodeState.RECORDING
     reason: str | None = None
     new_frames: int = 0
     _reader: UnitreeLiveReader | None = None
@@ -73,7 +62,7 @@ class Tracker:
 
     @property
     def finished(self) -> bool:
-        return self.state in (COMPLETE, ABORTED, FAILED)
+        return self.state in (EpisodeState.COMPLETE, EpisodeState.ABORTED, EpisodeState.FAILED)
 
     @property
     def last_change_age(self) -> float:
@@ -95,17 +84,17 @@ class Tracker:
                     self._reader = UnitreeLiveReader(self.path, robot=self.robot)
                 self.new_frames = self._reader.poll()
             except EpisodeReadError as e:
-                self.state, self.reason = FAILED, str(e)
+                self.state, self.reason = EpisodeState.FAILED, str(e)
                 return self.state
             if self._reader.terminated:
-                self.state = COMPLETE
+                self.state = EpisodeState.COMPLETE
                 return self.state
         quiet = self.last_change_age >= self.quiet_seconds
         if quiet and sig[0] < 0:
-            self.state, self.reason = FAILED, ("no data.json appeared: the recorder stopped "
-                                               "before writing it")
+            self.state = EpisodeState.FAILED
+            self.reason = "no data.json appeared: the recorder stopped before writing it"
         elif quiet:
-            self.state = ABORTED
+            self.state = EpisodeState.ABORTED
         return self.state
 
     @property
@@ -125,10 +114,9 @@ class Tracker:
             ep = self._reader.episode()
         except EpisodeReadError:
             return None
-        if self.state == ABORTED:
-            from dqaf_tui.episode import EpisodeStatus
+        if self.state == EpisodeState.ABORTED:
 
-            ep.status = EpisodeStatus.ABORTED
+            ep.status = EpisodeState.ABORTED
             ep.warn(f"data.json is unterminated and quiet for {self.quiet_seconds:g} s: "
                     f"{ep.n_frames} complete frames read (recorder stopped)")
         return ep

@@ -15,14 +15,17 @@ from rich.text import Text
 from textual.binding import Binding
 from textual.widgets import DataTable
 
+from dqaf_tui.episode import EpisodeState
 from dqaf_tui.events import LiveUpdate
 from dqaf_tui.watch.queue_model import QueueRow
 from dqaf_tui.widgets.score_style import score_style
 
 COLUMNS = (("episode", "episode"), ("task", "task"), ("state", "state"), ("dur", "dur"),
            ("score", "score"), ("verdict", "verdict"), ("M/m", "errors"), ("decision", "decision"))
-_STATE_STYLES = {"recording": "bold red", "analyzing": "cyan", "assessed": "green",
-                 "aborted": "yellow", "failed": "bold red", "complete": "", "discovered": "dim"}
+_STATE_STYLES = {EpisodeState.RECORDING: "bold red", EpisodeState.ANALYZING: "cyan",
+                 EpisodeState.ASSESSED: "green", EpisodeState.ABORTED: "yellow",
+                 EpisodeState.FAILED: "bold red", EpisodeState.COMPLETE: "",
+                 EpisodeState.DISCOVERED: "dim"}
 _DECISIONS = {"accept": ("✓ accept", "bold green"), "redo": ("↻ redo", "bold magenta")}
 
 
@@ -36,15 +39,16 @@ def progress_bar(fraction: float, cells: int = 5) -> str:
 
 
 def state_cell(row: QueueRow, live: LiveUpdate | None) -> Text:
-    if row.state == "recording" or (live is not None and row.state == "discovered"):
+    if row.state == EpisodeState.RECORDING or (
+            live is not None and row.state == EpisodeState.DISCOVERED):
         if live is not None and live.progress is not None:
             return Text(f"● rec {progress_bar(live.progress / 100)} {live.progress:3.0f}%",
                         style="bold red")
         seconds = f" {live.duration_s:.0f}s" if live is not None else ""
         return Text(f"● rec{seconds}", style="bold red")
-    if row.state == "analyzing":
+    if row.state == EpisodeState.ANALYZING:
         return Text("◌ analyzing", style="cyan")
-    if row.state == "failed":
+    if row.state == EpisodeState.FAILED:
         return Text("✗ failed", style="bold red")
     return Text(row.state, style=_STATE_STYLES.get(row.state, ""))
 
@@ -55,7 +59,8 @@ def row_cells(row: QueueRow, live: LiveUpdate | None, error: str | None) -> list
     score: Text | str = ""
     if row.score is not None:
         score = Text(f"{row.score:.1f}", style=f"bold {score_style(row.score)}")
-    problem = error or (row.reason if row.state in ("failed", "aborted") else None)
+    ended_badly = row.state in (EpisodeState.FAILED, EpisodeState.ABORTED)
+    problem = error or (row.reason if ended_badly else None)
     if problem and not row.assessed:
         verdict: Text | str = Text(_cut(problem, 18), style="red")
     elif row.verdict:
