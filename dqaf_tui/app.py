@@ -28,11 +28,11 @@ from dqaf_tui import keymap as k
 from dqaf_tui import runtime
 from dqaf_tui.errors import DqafError
 from dqaf_tui.screens.bridge import EngineBridge
-from dqaf_tui.screens.commands import StationCommands
 from dqaf_tui.screens.dialogs import OperatorPrompt, RedoReasonPrompt
 from dqaf_tui.screens.episode import EpisodeScreen
 from dqaf_tui.screens.help import HelpScreen, key_rows
 from dqaf_tui.screens.messages import EngineEvent, LiveChanged, LiveTick, RowsChanged
+from dqaf_tui.screens.palette import StationCommands
 from dqaf_tui.screens.queue import QueueScreen
 from dqaf_tui.screens.startup import EngineFactory, Started, decision_counts, open_engine
 from dqaf_tui.screens.station import DetailReader, EpisodeDetail

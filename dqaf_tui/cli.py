@@ -29,8 +29,8 @@ def build_parser() -> argparse.ArgumentParser:
         calibrate,
         doctor,
         export,
-        report,
         simulate,
+        study,
         validate,
         watch,
     )
@@ -39,7 +39,9 @@ def build_parser() -> argparse.ArgumentParser:
                      "for G1 teleoperation, at the station.")
     parser.add_argument("--version", action="version", version=f"dqaf-tui {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
-    for module in (watch, analyze, calibrate, simulate, doctor, report, validate, export):
+    # ``study`` is the ``report`` command (Table I, learning curves): named apart from
+    # ``dqaf_tui.report``, the assessment's schema
+    for module in (watch, analyze, calibrate, simulate, doctor, study, validate, export):
         module.add_parser(sub)
     return parser
 

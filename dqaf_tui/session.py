@@ -27,7 +27,8 @@ logger = logging.getLogger(__name__)
 
 @dataclass
 class ModelOptions:
-    """Model settings from the command line and the environment (``OLLAMA_HOST``)."""
+    """Model settings from the command line; ``host`` None: ``llm.config`` reads
+    ``$OLLAMA_HOST`` (the one place it is read), else the default server."""
 
     enabled: bool = False
     host: str | None = None

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import os
 from pathlib import Path
 
 from dqaf_tui.errors import UsageError
@@ -50,7 +49,7 @@ def model_options(args: argparse.Namespace) -> ModelOptions:
     """The model settings given by :func:`add_model_options`' options."""
     return ModelOptions(
         enabled=not getattr(args, "no_vlm", True),
-        host=getattr(args, "ollama_host", None) or os.environ.get("OLLAMA_HOST"),
+        host=getattr(args, "ollama_host", None),  # None: llm.config reads $OLLAMA_HOST
         vlm_model=getattr(args, "vlm_model", None),
         llm_model=getattr(args, "llm_model", None))
 

@@ -7,7 +7,6 @@ says that the embedded backends (kinematic progress, template feedback) will be 
 from __future__ import annotations
 
 import argparse
-import os
 from pathlib import Path
 
 
@@ -27,5 +26,5 @@ def run(args: argparse.Namespace) -> int:
     from dqaf_tui.doctor import DoctorPaths, doctor
 
     state = args.state_dir or (args.dirs[0] / ".dqaf" if args.dirs else None)
-    return doctor(args.ollama_host or os.environ.get("OLLAMA_HOST"), args.vlm_model,
+    return doctor(args.ollama_host, args.vlm_model,  # None: llm.config reads $OLLAMA_HOST
                   args.llm_model, DoctorPaths(recordings=list(args.dirs), state=state))
