@@ -14,6 +14,7 @@ import asyncio
 import contextlib
 import logging
 import threading
+import time
 from dataclasses import replace
 from pathlib import Path
 from typing import Any, ClassVar
@@ -28,14 +29,22 @@ from dqaf_tui import keymap as k
 from dqaf_tui import runtime
 from dqaf_tui.errors import DqafError
 from dqaf_tui.screens.bridge import EngineBridge
-from dqaf_tui.screens.dialogs import OperatorPrompt, RedoReasonPrompt
+from dqaf_tui.screens.dialogs import DECISION_HINT, OperatorPrompt, RedoReasonPrompt
 from dqaf_tui.screens.episode import EpisodeScreen
 from dqaf_tui.screens.help import HelpScreen, key_rows
-from dqaf_tui.screens.messages import EngineEvent, LiveChanged, LiveTick, RowsChanged
+from dqaf_tui.screens.messages import (
+    EngineEvent,
+    EngineScanned,
+    LiveChanged,
+    LiveTick,
+    RowsChanged,
+)
 from dqaf_tui.screens.palette import StationCommands
 from dqaf_tui.screens.queue import QueueScreen
 from dqaf_tui.screens.startup import EngineFactory, Started, decision_counts, open_engine
 from dqaf_tui.screens.station import DetailReader, EpisodeDetail
+from dqaf_tui.screens.toasts import ToastSweeper
+from dqaf_tui.watch.backlog import Backlog
 from dqaf_tui.watch.queue_model import QueueModel, load_rows
 from dqaf_tui.widgets.frame_view import warm_up
 from dqaf_tui.widgets.status_bar import StatusInfo
@@ -54,6 +63,8 @@ class DqafApp(App[int]):
         k.binding(k.HELP, "help", "Help"),
         k.binding(k.QUIT, "quit", "Quit"),
         k.binding(k.PALETTE, "command_palette", "Commands", show=False, priority=True),
+        # on every full screen: the key the "is assessed" notice offers
+        k.binding(k.OPEN_LATEST, "open_latest", "Latest", show=False),
     ]
     COMMANDS = App.COMMANDS | {StationCommands}
     HORIZONTAL_BREAKPOINTS: ClassVar = [(0, "-narrow"), (110, "-wide")]
@@ -74,10 +85,13 @@ class DqafApp(App[int]):
         self.engine: Any = None
         self.bridge = EngineBridge(self)
         self.model = QueueModel()
+        self.backlog = Backlog()
         self.plan: list[str] = []
         self._dirty: set[str] = set()
         self._refreshing = False
         self._to_open: set[str] = set()
+        self._after_dialog: set[str] = set()  # assessed while a dialog was open
+        self._notices: dict[tuple[str, str], float] = {}  # shown until (monotonic)
         self._shown: dict[str, int] = {}
         self._details = DetailReader()
         self._decide_lock = asyncio.Lock()
@@ -93,17 +107,32 @@ class DqafApp(App[int]):
         for problem in loaded.problems:
             self.notify(problem, title="key bindings", severity="warning", timeout=10)
         self.status = StatusInfo(root=str(self.root), operator=self.operator or "")
+        self.toast_sweeper = ToastSweeper(self)
+        self.screen_change_signal.subscribe(self, self._screen_changed)
         if self.operator:
             self._start_engine()
         else:
             self.push_screen(OperatorPrompt(), self._operator_given)
 
     def _operator_given(self, name: str | None) -> None:
+        """The start-up prompt's answer: None (escape) watches without an operator
+        (episodes and assessments need none; the first decision asks for the name)."""
+        self._set_operator(name)
+        self._start_engine()
+
+    def _set_operator(self, name: str | None) -> None:
         self.operator = name
         if hasattr(self.session, "operator"):
             self.session.operator = name
         self._set_status(operator=name or "")
-        self._start_engine()
+
+    def _named_for_decision(self, name: str | None, key: str, action: str) -> None:
+        if name is None:
+            self.notify(f"no operator name, so no decision on {key}", timeout=3)
+            return
+        self._set_operator(name)
+        self._refresh({key})  # today's counts are this operator's
+        self.decide(key, action)
 
     def _set_status(self, **changes: Any) -> None:
         self.status = StatusInfo(**{**self.status.__dict__, **changes})
@@ -117,6 +146,7 @@ class DqafApp(App[int]):
                                   self.bridge.on_event, self.operator)
             self.call_from_thread(self._engine_ready, started)
             started.engine.start()
+            self.bridge.scanned()  # behind the events of the start-up scan
         except Exception as exc:  # no store, no folder, no engine: say so, do not crash
             logger.exception("cannot watch %s", self.root)
             self.call_from_thread(self._engine_failed, str(exc))
@@ -126,8 +156,7 @@ class DqafApp(App[int]):
 
     def _engine_ready(self, started: Started) -> None:
         self.engine, self.plan = started.engine, started.plan
-        for row in started.rows.values():
-            self.model.put(row)
+        self.model.load(started.rows.values())
         for problem in started.problems:
             self.notify(problem, title="task", severity="error", timeout=15)
         self._set_status(task=started.task, **started.counts,
@@ -147,24 +176,55 @@ class DqafApp(App[int]):
             screen.post_message(replace(message))
 
     def on_engine_event(self, message: EngineEvent) -> None:
+        self.backlog.apply(message.event)
+        self._tell_backlog()
         done = self.model.apply(message.event)
         if done.backends is not None:
             status = getattr(self.engine, "backends_status", "") or done.backends
             self._set_status(backends=str(status))
-        if done.notice is not None:
-            text, title, severity = done.notice
-            self.notify(text, title=title, severity=severity,  # type: ignore[arg-type]
-                        timeout=15 if severity == "error" else 5)
+        if done.notice is not None and self.backlog.announces_itself(done.key):
+            self._notice(*done.notice)
         if done.key is None:
             return
         if done.live_only:
             self._broadcast(LiveChanged(frozenset({done.key})))
             return
-        if done.assessed and self.auto_open:
+        if done.assessed and self.auto_open and self.backlog.opens_by_itself(done.key):
             self._to_open.add(done.key)
         self._broadcast(RowsChanged(frozenset({done.key})))
         self._refresh({done.key})
         self._set_live_status()
+
+    def _notice(self, text: str, title: str, severity: str) -> None:
+        """An engine notice, unless the same one is still on screen (an error of the
+        whole engine, e.g. a bad task file beside the recordings, comes once per
+        episode)."""
+        timeout = 15 if severity == "error" else 5
+        now = time.monotonic()
+        if self._notices.get((title, text), 0.0) > now:
+            return
+        self._notices = {n: end for n, end in self._notices.items() if end > now}
+        self._notices[(title, text)] = now + timeout
+        self.notify(text, title=title, severity=severity,  # type: ignore[arg-type]
+                    timeout=timeout)
+
+    def on_engine_scanned(self, message: EngineScanned) -> None:
+        self.backlog.scanned()
+        self._tell_backlog()
+
+    def _tell_backlog(self) -> None:
+        """Once the start-up backlog is settled, one notice for all of it (its episodes
+        neither open by themselves nor announce themselves one by one)."""
+        summary = self.backlog.summary()
+        if summary is not None:
+            keys = "/".join(self._key(b) for b in (k.NEXT, k.PREVIOUS))
+            self.notify(f"{summary}: {keys} to step, {self._key(k.OPEN)} to open",
+                        severity="warning" if self.backlog.failures else "information",
+                        timeout=8)
+
+    def _key(self, binding_id: str) -> str:
+        """The first key bound to ``binding_id`` now (after remapping), by its name."""
+        return self.keys_in_use[binding_id].split(",")[0].strip()
 
     def on_live_tick(self, message: LiveTick) -> None:
         live = self.bridge.take_live()
@@ -223,9 +283,12 @@ class DqafApp(App[int]):
     # ---- navigation -------------------------------------------------------------
 
     def open_episode(self, key: str) -> None:
-        if isinstance(self.screen, EpisodeScreen):
-            self.screen.show_key(key)
-        elif isinstance(self.screen, QueueScreen):
+        """Show ``key``: in place on the episode screen, else on one pushed over the
+        full screen shown (the queue, the progress view); never over a dialog."""
+        screen = self.screen
+        if isinstance(screen, EpisodeScreen):
+            screen.show_key(key)
+        elif not isinstance(screen, ModalScreen):
             self.push_screen(EpisodeScreen(key))
 
     def open_latest(self) -> None:
@@ -235,19 +298,35 @@ class DqafApp(App[int]):
         else:
             self.open_episode(key)
 
+    def action_open_latest(self) -> None:
+        self.open_latest()
+
     def _auto_open(self, key: str) -> None:
-        """Open a fresh assessment unless the operator is busy (a dialog, or an
-        undecided episode on screen): then only say it is ready."""
+        """Open the fresh assessment of a take recorded while watching (the start-up
+        backlog never comes here) unless the operator is busy. While a dialog is open
+        it waits for the dialog to close; on an undecided episode, or on another view
+        than the queue, a notice says it is ready and which key opens it (bound on
+        every full screen)."""
         screen = self.screen
-        busy = isinstance(screen, ModalScreen) or (
+        if isinstance(screen, ModalScreen):
+            self._after_dialog.add(key)
+            return
+        busy = not isinstance(screen, QueueScreen | EpisodeScreen) or (
             isinstance(screen, EpisodeScreen) and screen.key != key
             and screen.detail is not None and screen.detail.assessment is not None
             and not screen.detail.row.decision)
         if busy:
-            self.notify(f"{key} is assessed: {self.keys_in_use[k.OPEN_LATEST]} opens it",
+            self.notify(f"{key} is assessed: {self._key(k.OPEN_LATEST)} opens it",
                         timeout=5)
         else:
             self.open_episode(key)
+
+    def _screen_changed(self, screen: Screen[Any]) -> None:
+        """A dialog closed: what was assessed meanwhile opens (or is announced) now."""
+        if self._after_dialog and not isinstance(screen, ModalScreen):
+            keys, self._after_dialog = sorted(self._after_dialog), set()
+            for key in keys:
+                self._auto_open(key)
 
     def feedback_displayed(self, key: str, assessment_id: int) -> None:
         self._shown[key] = assessment_id
@@ -259,8 +338,15 @@ class DqafApp(App[int]):
     # ---- decisions --------------------------------------------------------------
 
     def decide(self, key: str, action: str) -> None:
-        if self.engine is None or not self.operator:
-            self.notify("not ready: no engine or operator yet", severity="warning")
+        if self.engine is None:
+            self.notify("not ready: the engine has not started", severity="warning")
+        elif not self.operator:  # escape left the prompt at start: a decision needs a name
+            self.push_screen(OperatorPrompt(DECISION_HINT),
+                             lambda name: self._named_for_decision(name, key, action))
+        elif action == "accept" and not getattr(self.model.rows.get(key), "assessed", False):
+            self.notify(f"{key} has no assessment, so it cannot be accepted: "
+                        f"{self.keys_in_use[k.REDO]} marks it for redo",
+                        title=f"accept {key}", severity="warning")
         elif action == "redo":
             self.push_screen(RedoReasonPrompt(key),
                              lambda reason: None if reason is None

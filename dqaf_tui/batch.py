@@ -21,11 +21,16 @@ import contextlib
 import os
 import sys
 from collections.abc import Iterator, Sequence
-from typing import Any
+from typing import TYPE_CHECKING
 
 from dqaf_tui.errors import DqafError
 from dqaf_tui.report import Assessment, ReadFailure
 from dqaf_tui.session import Session
+
+if TYPE_CHECKING:
+    from dqaf_tui.episode import Episode
+    from dqaf_tui.handles import Handle
+    from dqaf_tui.task import Task
 
 PARALLEL_FROM = 8
 MAX_JOBS = 8
@@ -34,14 +39,14 @@ CHUNK = 16
 
 #: What the forked workers inherit: the session (task, references, backends) and the
 #: episode handles, which hold closures and cannot be pickled.
-_SHARED: tuple[Session, Sequence[Any]] | None = None
+_SHARED: tuple[Session, Sequence[Handle]] | None = None
 
 
-def _failure(handle: Any, error: DqafError) -> ReadFailure:
+def _failure(handle: Handle, error: DqafError) -> ReadFailure:
     return ReadFailure(episode={"id": handle.id, "path": str(handle.path)}, error=str(error))
 
 
-def _assessed(session: Session, handle: Any, task: Any, source: str, episode: Any
+def _assessed(session: Session, handle: Handle, task: Task, source: str, episode: Episode
               ) -> Assessment | ReadFailure:
     """One episode already read, assessed on its own (a failure names it)."""
     from dqaf_tui.analysis.pipeline import assess
@@ -52,13 +57,14 @@ def _assessed(session: Session, handle: Any, task: Any, source: str, episode: An
         return _failure(handle, e)
 
 
-def _assess_chunk(session: Session, handles: Sequence[Any]) -> list[Assessment | ReadFailure]:
+def _assess_chunk(session: Session, handles: Sequence[Handle]
+                  ) -> list[Assessment | ReadFailure]:
     """The result of each handle, in order: its report, or a failure naming it; the
     episodes of one task are assessed together (``assess_many``: one alignment pass)."""
     from dqaf_tui.analysis.pipeline import assess_many
 
     out: list[Assessment | ReadFailure | None] = [None] * len(handles)
-    groups: dict[int, tuple[Any, str, list[tuple[int, Any]]]] = {}
+    groups: dict[int, tuple[Task, str, list[tuple[int, Episode]]]] = {}
     for i, h in enumerate(handles):
         try:
             task, source = session.task_for(h.path)
@@ -66,6 +72,7 @@ def _assess_chunk(session: Session, handles: Sequence[Any]) -> list[Assessment |
         except DqafError as e:
             out[i] = _failure(h, e)
     for task, source, items in groups.values():
+        reports: Sequence[Assessment | ReadFailure]
         try:
             reports = assess_many([ep for _, ep in items], task, session.backends_for(task),
                                   session.context(source))
@@ -76,7 +83,8 @@ def _assess_chunk(session: Session, handles: Sequence[Any]) -> list[Assessment |
     return [r for r in out if r is not None]
 
 
-def _sequential(session: Session, handles: Sequence[Any]) -> Iterator[Assessment | ReadFailure]:
+def _sequential(session: Session, handles: Sequence[Handle]
+                ) -> Iterator[Assessment | ReadFailure]:
     """Every handle's result in this process, chunk by chunk."""
     for a, b in _chunks(len(handles), 1):
         yield from _assess_chunk(session, handles[a:b])
@@ -128,7 +136,7 @@ def _work(bounds: tuple[int, int]) -> list[Assessment | ReadFailure]:
     return _assess_chunk(session, handles[bounds[0]:bounds[1]])
 
 
-def _parallel(session: Session, handles: Sequence[Any], jobs: int
+def _parallel(session: Session, handles: Sequence[Handle], jobs: int
               ) -> Iterator[Assessment | ReadFailure]:
     """Start ``jobs`` forked workers on every episode now; the iterator yields the
     results in input order. A worker that dies leaves the rest to this process."""
@@ -166,7 +174,7 @@ def _parallel(session: Session, handles: Sequence[Any], jobs: int
     return collect()
 
 
-def assess_handles(session: Session, handles: Sequence[Any], jobs: int = 0
+def assess_handles(session: Session, handles: Sequence[Handle], jobs: int = 0
                    ) -> Iterator[Assessment | ReadFailure]:
     """The result of every handle, in input order (module docstring). With several
     workers they are forked before this returns, so anything the caller starts after

@@ -11,11 +11,28 @@ from __future__ import annotations
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING, Protocol
 
 from dqaf_tui.episode import Episode
 from dqaf_tui.errors import DqafError
 from dqaf_tui.session import Session
 from dqaf_tui.sources.selection import EpisodeSelection, select_episodes
+
+if TYPE_CHECKING:
+    from dqaf_tui.sources.detect import EpisodeHandle
+
+
+class Handle(Protocol):
+    """What assessing reads of a handle (``batch``): an episode found
+    (``sources.detect.EpisodeHandle``) or a path that yields none (:class:`FailedHandle`)."""
+
+    @property
+    def id(self) -> str: ...
+
+    @property
+    def path(self) -> Path: ...
+
+    def load(self) -> Episode: ...
 
 
 @dataclass
@@ -32,7 +49,8 @@ class FailedHandle:
 
 
 def discover_all(paths: Sequence[Path], session: Session,
-                 episodes: EpisodeSelection | None = None) -> Iterator:
+                 episodes: EpisodeSelection | None = None
+                 ) -> Iterator[EpisodeHandle | FailedHandle]:
     """Episode handles of every path in order; a path without episodes yields a
     handle whose ``load`` raises the error that lists what was looked for.
     ``episodes`` (``--episodes``) filters each path's handles (``select_episodes``);

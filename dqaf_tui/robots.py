@@ -289,7 +289,8 @@ def generic_profile(name: str, joint_names: list[str],
     n = len(joint_names)
     lo = np.full(n, np.nan) if lower is None else np.asarray(lower, dtype=np.float64)
     hi = np.full(n, np.nan) if upper is None else np.asarray(upper, dtype=np.float64)
-    arm, hand = [], []
+    arm: list[Joint] = []
+    hand: list[Joint] = []
     for i, jn in enumerate(joint_names):
         j = Joint(jn, float(lo[i]), float(hi[i]))
         (hand if ("gripper" in jn.lower() or "hand" in jn.lower()) else arm).append(j)

@@ -66,7 +66,7 @@ class Session:
         """The task's reference episodes, read once; unreadable ones are noted."""
         from dqaf_tui.sources.detect import discover_one
 
-        out = []
+        out: list[Episode] = []
         if task.reference is None:
             return out
         for p in task.reference.all_episodes:

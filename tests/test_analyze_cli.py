@@ -116,6 +116,31 @@ def test_unreadable_episode_exit_1_and_the_others_still_printed(
     assert "episode_0002" in err  # the failure is also reported on stderr
 
 
+def test_a_data_json_that_is_a_folder_is_reported_not_skipped(
+        folder: Path, tmp_path: Path, capsys) -> None:
+    odd = tmp_path / "tree" / "episode_0005" / "data.json"
+    odd.mkdir(parents=True)
+    shutil.copytree(folder / "episode_0002", tmp_path / "tree" / "episode_0006")
+    code, out, err = run(capsys, tmp_path / "tree", "--no-vlm", "--task", folder / "task.toml")
+    assert code == 1
+    assert "episode_0005" in out and "episode_0006" in out
+    assert f"{odd}: is a directory, not a file" in err
+
+
+def test_a_take_too_short_to_judge_says_so_in_the_table(
+        folder: Path, tmp_path: Path, capsys, monkeypatch) -> None:
+    monkeypatch.setenv("COLUMNS", "200")  # one line per row
+    cut = tmp_path / "episode_0007"
+    cut.mkdir()
+    raw = (folder / "episode_0002" / "data.json").read_bytes()
+    (cut / "data.json").write_bytes(raw[:len(raw) // 40])  # a few frames, unterminated
+    code, out, _ = run(capsys, cut, "--no-vlm", "--task", folder / "task.toml")
+    assert code == 0
+    (row,) = [line for line in out.splitlines() if "episode_0007" in line]
+    assert "cannot judge: redo" in row
+    assert "cannot be judged: the recording holds" in row and "too short to judge" in row
+
+
 def test_missing_task_file_is_a_usage_error(folder: Path, tmp_path: Path, capsys) -> None:
     code, out, err = run(capsys, folder / "episode_0002", "--task", tmp_path / "nope.toml",
                          "--json", "--no-vlm")

@@ -116,6 +116,17 @@ def test_unreadable_episodes_fail_on_load_with_a_read_error(tmp_path: Path) -> N
     assert found[2].load().n_frames == 8
 
 
+def test_a_data_json_that_is_a_folder_is_an_episode_that_says_so(tmp_path: Path) -> None:
+    (tmp_path / "odd" / "data.json").mkdir(parents=True)
+    xr(tmp_path / "odd" / "data.json" / "inner")  # not searched: odd is the episode
+    xr(tmp_path / "ok")
+    found = discover(tmp_path)
+    assert rel(found, tmp_path) == ["odd", "ok"]
+    with pytest.raises(EpisodeReadError) as err:
+        found[0].load()
+    assert str(err.value) == f"{tmp_path / 'odd' / 'data.json'}: is a directory, not a file"
+
+
 def test_robot_hint_reaches_the_readers(tmp_path: Path) -> None:
     xr(tmp_path / "episode_0001")
     assert discover(tmp_path / "episode_0001", robot_hint="g1_brainco")[0].load().robot.name \

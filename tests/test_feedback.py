@@ -74,6 +74,21 @@ def test_items_follow_the_priority_order_and_cite_existing_evidence() -> None:
         assert i.source == "template" and i.what and i.change
 
 
+def test_major_items_come_before_minor_ones_whatever_their_tier() -> None:
+    """A minor regression (read from the kinematic trace alone) is semantic, a tier
+    above the violations; a take that passes with major items lists those first."""
+    a = assessment([
+        ev("E1", "backtracking", 2.0, 4.0, 1, None, None, severity="minor", kind="semantic"),
+        ev("E2", "gripper_chatter", 5.0, 7.5, 2, 3.2, 1.2),
+        ev("E3", "static_fraction", 7.5, 10.0, 3, 0.5, 0.4, "exceed", "minor"),
+        ev("E4", "ldlj", 10.0, 12.5, 4, 14.0, 8.0),
+    ])
+    items = TemplateFeedback().write(a, TASK)
+    assert [i.evidence for i in items] == [["E2"], ["E4"], ["E1"], ["E3"]]
+    assert [i.severity for i in items] == ["major", "major", "minor", "minor"]
+    assert validate_feedback(items, a) == []
+
+
 def test_near_risks_come_last_one_item_per_metric() -> None:
     a = assessment([e for e in mixed() if e.status == "near"])
     items = TemplateFeedback().write(a, TASK)

@@ -16,12 +16,13 @@ from pathlib import Path
 import pytest
 
 from dqaf_tui.analysis.pipeline import assess
-from dqaf_tui.events import Alert, Assessed, Event, LiveUpdate, StateChanged
+from dqaf_tui.events import Alert, Assessed, EngineError, Event, LiveUpdate, StateChanged
 from dqaf_tui.session import Session
 from dqaf_tui.simulate import EpisodeSpec, simulate, write_episode
 from dqaf_tui.simulate.recorder import RecorderWriter
 from dqaf_tui.sources.unitree_json import read_unitree_episode
 from dqaf_tui.store import Store
+from dqaf_tui.watch.discovery import scan
 from dqaf_tui.watch.engine import Engine
 
 
@@ -170,6 +171,27 @@ def test_aborted_and_broken_episodes_do_not_stop_the_others(
         report = store.latest_assessment(key).report  # type: ignore[union-attr]
     assert report["episode"]["status"] == "aborted" and report["episode"]["frames"] == 60
     assert "aborted" in [e.state for e in rec.of(StateChanged, key)]
+
+
+def test_a_data_json_that_is_a_folder_is_an_error_naming_it(tmp_path: Path) -> None:
+    root = tmp_path / "recordings"
+    (root / "pick" / "episode_0001" / "data.json").mkdir(parents=True)
+    (root / "pick" / "episode_0001" / "data.json" / "stray.txt").write_text("x")
+    assert list(scan(root)) == [root / "pick" / "episode_0001"], "found, not skipped"
+    rec = Recorder()
+    eng = _engine(root, tmp_path, rec, live=False)
+    eng.start()
+    try:
+        assert wait_for(lambda: bool(rec.of(EngineError, "pick/episode_0001")), 10), \
+            rec.events
+    finally:
+        eng.stop()
+    (err,) = rec.of(EngineError, "pick/episode_0001")
+    assert err.message == f"{root / 'pick' / 'episode_0001' / 'data.json'}: is a directory, " \
+                          "not a file"
+    with Store.open(tmp_path / "state") as store:
+        row = store.episode("pick/episode_0001")
+    assert row is not None and row.state == "failed" and row.failure_reason == err.message
 
 
 def test_a_live_alert_fires_during_a_stall(tmp_path: Path, task_template: Path) -> None:

@@ -125,6 +125,22 @@ def test_headless_assesses_every_episode_once_and_leaves_recordings_alone(
     assert checksums(root) == before, "the watcher modified the recordings"
 
 
+def test_finished_recordings_found_at_start_are_discovered_not_recording(
+        tmp_path: Path, template: Path) -> None:
+    """The backlog is queued: ``discovered``, then how each recording ended."""
+    root = tmp_path / "recordings"
+    shutil.copytree(template, root / "pick_can")
+    keys = episode_keys(root)
+    run = run_watch(root, tmp_path / "state")
+    assert run.returncode == 0 and "Traceback" not in run.stderr, run.stderr
+    assert {e["episode"] for e in run.of("discovered")} == keys
+    assert {e["state"] for e in run.of("discovered")} == {"discovered"}, run.of("discovered")
+    for key in keys:
+        states = [e["state"] for e in run.of("state", key)]
+        assert states == ["complete", "analyzing"], (key, states)
+    assert not [e for e in run.events if e.get("state") == "recording"]
+
+
 def _task_folder(root: Path, template: Path) -> Path:
     """The task file and the expert demos only: no operator episode yet."""
     task_dir = root / "pick cube"

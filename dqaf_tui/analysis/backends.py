@@ -78,7 +78,10 @@ class SemanticBackend(Protocol):
     """Semantic progress at update times. ``name`` goes into provenance
     (``kinematic`` or ``vlm:<model>``)."""
 
-    name: str
+    @property
+    def name(self) -> str:
+        """Read-only: an attribute or a property (a wrapper's is its inner one's)."""
+        ...
 
     def update(self, episode: Episode, task: Task, t: float) -> SemanticUpdate:
         """The semantic update at time ``t`` using only frames up to ``t``."""

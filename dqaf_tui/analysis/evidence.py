@@ -34,8 +34,8 @@ def from_runs(runs: Sequence[Run], windows: Sequence[Window], theta: dict[str, f
         first, last = windows[r.segments[0]], windows[r.segments[-1]]
         out.append(Evidence(
             id="", kind="telemetry", metric=r.metric, value=round(r.peak, 6),
-            threshold=round(theta[r.metric], 6), status=r.status,  # type: ignore[arg-type]
-            severity=r.severity, t_start=round(first.t_start, 3),  # type: ignore[arg-type]
+            threshold=round(theta[r.metric], 6), status=r.status,
+            severity=r.severity, t_start=round(first.t_start, 3),
             t_end=round(last.t_end, 3), source=source, detail=r.reason,
             segments=list(r.segments)))
     return out

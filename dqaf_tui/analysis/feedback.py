@@ -7,7 +7,10 @@ The deterministic writer, also the fallback for invalid model-written items. Con
 - Order (``method.md``): the task-completion gap (``incomplete``) first, then the other
   semantic anomalies (backtracking, progress drops, stalls), then threshold violations
   (``exceed``; major before minor), then near-threshold risks (``near``: per metric its
-  closest one, metrics closest first). Ties by time.
+  closest one, metrics closest first). Ties by time. Every major item comes before
+  every minor one (a minor regression read from the kinematic trace alone follows the
+  major violations): a take that passes with major items lists those first, and the
+  item limit never drops a major item for a minor one.
 - At most ``max_items`` (5) items. Every item cites the ids of its evidence, its window
   is the evidence window clipped to ``[0, duration]``, its subtask the evidence's
   (``None`` when the plan is empty or the subtask lies outside it), its severity the
@@ -293,7 +296,7 @@ class TemplateFeedback:
     def groups(evidence: Sequence[Evidence]) -> list[list[Evidence]]:
         """Evidence grouped into items, in priority order (module docstring)."""
         firm = sorted((e for e in evidence if tier(e) < 4),
-                      key=lambda e: (tier(e), e.t_start, e.metric))
+                      key=lambda e: (e.severity != "major", tier(e), e.t_start, e.metric))
         near: dict[str, Evidence] = {}
         for e in sorted((e for e in evidence if tier(e) == 4),
                         key=lambda e: (-_closeness(e), e.t_start)):

@@ -55,6 +55,7 @@ from dqaf_tui.report import (
     Quality,
     Segment,
     SemanticUpdate,
+    Status,
     Trim,
 )
 from dqaf_tui.task import Task
@@ -90,7 +91,7 @@ def _timed(timings: dict[str, float], key: str, fn: Callable[[], T]) -> T:
 
 def _segments(meas: TelemetryMeasurement, th: ResolvedThresholds, nu: float
               ) -> tuple[list[Segment], list[Evidence]]:
-    status_by_metric: dict[str, list[str]] = {}
+    status_by_metric: dict[str, list[Status]] = {}
     items: list[Evidence] = []
     theta_seg: dict[str, float] = {}
     for name in METRICS:
@@ -105,7 +106,7 @@ def _segments(meas: TelemetryMeasurement, th: ResolvedThresholds, nu: float
         segments.append(Segment(
             index=w.index, t_start=round(w.t_start, 3), t_end=round(w.t_end, 3),
             metrics={n: _num(meas.segment_values(n)[w.index]) for n in METRICS},
-            status={n: status_by_metric[n][w.index] for n in METRICS}))  # type: ignore[misc]
+            status={n: status_by_metric[n][w.index] for n in METRICS}))
     return segments, items
 
 
@@ -201,20 +202,21 @@ def assess(episode: Episode, task: Task, backends: Backends | None = None,
     trace: list[SemanticUpdate] = []
     kin_trace: list[SemanticUpdate] = []
     notes = list(backends.notes)
-    if backends.semantic is not None and episode.n_frames > 1:
+    semantic, kinematic = backends.semantic, backends.kinematic
+    if semantic is not None and episode.n_frames > 1:
         times = update_times(episode.duration, settings.update_seconds)
         if traced is not None:
             trace, timings["semantic"] = traced[0], round(traced[1], 3)
         else:
             try:
                 trace = _timed(timings, "semantic",
-                               lambda: backends.semantic.trace(episode, task, times))  # type: ignore[union-attr]
+                               lambda: semantic.trace(episode, task, times))
             except IncompatibleEpisodeError as e:
                 notes.append(f"no semantic trace ({e}): the verdict uses telemetry alone")
-        if backends.kinematic is not None and backends.kinematic is not backends.semantic:
+        if kinematic is not None and kinematic is not semantic:
             try:
                 kin_trace = _timed(timings, "kinematic",
-                                   lambda: backends.kinematic.trace(episode, task, times))  # type: ignore[union-attr]
+                                   lambda: kinematic.trace(episode, task, times))
             except IncompatibleEpisodeError as e:
                 notes.append(f"no kinematic cross-check ({e})")
     if trace and kin_trace:
@@ -272,7 +274,7 @@ def assess(episode: Episode, task: Task, backends: Backends | None = None,
         thresholds=th.report_info(),
         segments=segments, semantic_trace=trace, kinematic_trace=kin_trace,
         evidence=items, errors=errors,
-        verdict=verdict,  # type: ignore[arg-type]
+        verdict=verdict,
         verdict_basis=basis,
         plan=plan, plan_completed=completed, trim=trim,
         provenance=Provenance(

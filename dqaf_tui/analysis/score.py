@@ -20,6 +20,7 @@
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from typing import Literal
 
 import numpy as np
 
@@ -83,7 +84,8 @@ def plan_completed(trace: Sequence[SemanticUpdate], plan_len: int) -> bool | Non
     return last.progress >= PLAN_COMPLETE_PROGRESS and (plan_len <= 0 or last.subtask >= plan_len)
 
 
-def verdict(major: int, completed: bool | None, max_major: int = MAX_MAJOR_FOR_PASS) -> str:
+def verdict(major: int, completed: bool | None, max_major: int = MAX_MAJOR_FOR_PASS
+            ) -> Literal["pass", "fail"]:
     """``pass`` when at most ``max_major`` major errors (the paper's 3, or the task's
     ``[analysis].max_major_for_pass``) and the plan was not left incomplete."""
     return "pass" if major <= max_major and completed is not False else "fail"

@@ -19,9 +19,14 @@ exceeds in 3+ segments of the episode: then the isolated exceeds together are on
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from dqaf_tui.report import Severity, Status
 
 EPS = 1e-9
 
@@ -64,7 +69,7 @@ def segment_windows(t: np.ndarray, fps: float, seconds: float = 2.5) -> list[Win
     return out
 
 
-def statuses(values: np.ndarray, theta: float, nu: float = 0.1) -> list[str]:
+def statuses(values: np.ndarray, theta: float, nu: float = 0.1) -> list[Status]:
     """``ok``/``near``/``exceed`` per value (NaN -> ``ok``: nothing to judge)."""
     v = np.asarray(values, dtype=np.float64)
     out = np.full(v.shape, "ok", dtype=object)
@@ -82,10 +87,10 @@ class Run:
     at most one error)."""
 
     metric: str
-    status: str                 # "exceed" or "near"
+    status: Literal["exceed", "near"]
     segments: tuple[int, ...]
     peak: float                 # worst value in the run
-    severity: str               # "major" | "minor"; a near-only run is a minor risk, not an error
+    severity: Severity          # a near-only run is a minor risk, not an error
     reason: str
 
     @property
@@ -93,7 +98,7 @@ class Run:
         return self.status == "exceed"
 
 
-def runs(metric: str, values: np.ndarray, status: list[str], theta: float,
+def runs(metric: str, values: np.ndarray, status: Sequence[str], theta: float,
          spread: float) -> list[Run]:
     """Group consecutive segments of one status into runs and apply R3 (module docstring).
 

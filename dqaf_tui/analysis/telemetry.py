@@ -132,7 +132,10 @@ def mask_implausible(episode: Episode) -> tuple[Episode, list[str]]:
         fixed = np.array(arr, dtype=np.float64, copy=True)
         fixed[bad] = np.nan
         arrays[kind] = fixed
-    return (replace(episode, **arrays) if arrays else episode), notes
+    if not arrays:
+        return episode, notes
+    return replace(episode, command=arrays.get("command", episode.command),
+                   state=arrays.get("state", episode.state)), notes
 
 
 def measure(episode: Episode, segment_seconds: float = 2.5,

@@ -15,6 +15,7 @@ hands to the metrics (default 1 s when uncalibrated).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Literal
 
 from dqaf_tui.analysis.metrics import METRICS, MetricConfig
 from dqaf_tui.report import ThresholdInfo
@@ -33,7 +34,7 @@ class Level:
 class ResolvedThresholds:
     """``values[level][metric] -> Level``, with the source and notes for the report."""
 
-    source: str
+    source: Literal["calibrated", "uncalibrated", "manual"]
     values: dict[str, dict[str, Level]]
     n_experts: int = 0
     notes: list[str] = field(default_factory=list)
@@ -51,7 +52,7 @@ class ResolvedThresholds:
         thresholds and spreads per level, rounded to 6 decimals."""
         episode, segment = self.values["episode"], self.values["segment"]
         return ThresholdInfo(
-            source=self.source,  # type: ignore[arg-type]
+            source=self.source,
             values={n: round(lv.theta, 6) for n, lv in episode.items()},
             spreads={n: round(lv.spread, 6) for n, lv in episode.items()},
             segment_values={n: round(lv.theta, 6) for n, lv in segment.items()},

@@ -42,6 +42,7 @@ from dqaf_tui.store import Store, episode_key
 from dqaf_tui.task import Task
 
 if TYPE_CHECKING:
+    from dqaf_tui.sources.detect import EpisodeHandle
     from dqaf_tui.sources.selection import EpisodeSelection
 
 QUIET_SECONDS = 30.0
@@ -118,8 +119,8 @@ def collect(root: Path, session: Session, store: Store, *, reassess: bool = Fals
     return out
 
 
-def _assess_if_needed(key: str, handle: Any, session: Session, store: Store, reassess: bool,
-                      out: Collected, progress: Progress | None) -> bool:
+def _assess_if_needed(key: str, handle: EpisodeHandle, session: Session, store: Store,
+                      reassess: bool, out: Collected, progress: Progress | None) -> bool:
     """True when ``key`` ends with a current assessment."""
     from dqaf_tui.analysis.pipeline import assess
 
@@ -146,7 +147,7 @@ def _assess_if_needed(key: str, handle: Any, session: Session, store: Store, rea
     return True
 
 
-def _mark_failed(store: Store, key: str, handle: Any, message: str) -> None:
+def _mark_failed(store: Store, key: str, handle: EpisodeHandle, message: str) -> None:
     try:
         fp = fingerprint(handle.path)
     except OSError:

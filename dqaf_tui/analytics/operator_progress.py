@@ -22,12 +22,15 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from dqaf_tui.analytics.curves import Series, build_curves
 from dqaf_tui.analytics.records import UNKNOWN, EpisodeRecord, assessed
 from dqaf_tui.analytics.table import GroupRow, build_table
 from dqaf_tui.sources.detect import natural_key
+
+if TYPE_CHECKING:
+    from dqaf_tui.store import Store
 
 ISSUE_WINDOW = 10
 MAX_ISSUES = 3
@@ -178,7 +181,7 @@ def progress_views(records: Sequence[EpisodeRecord], operator: str | None,
     return views, at
 
 
-def read_views(store: Any, operator: str | None) -> tuple[list[OperatorProgress], int]:
+def read_views(store: Store, operator: str | None) -> tuple[list[OperatorProgress], int]:
     """:func:`progress_views` of every episode in ``store`` (call it off the UI thread)."""
     from dqaf_tui.analytics.records import load_records
 

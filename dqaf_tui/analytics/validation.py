@@ -225,7 +225,8 @@ def cause_result(cause: Cause, evidence: Sequence[dict[str, Any]]) -> dict[str, 
 def validate(labels: Sequence[Label], matched: dict[str, EpisodeRecord],
              flag: str = "verdict") -> dict[str, Any]:
     """The whole validation result as a JSON-ready dict (see the module docstring)."""
-    episodes, causes = [], []
+    episodes: list[dict[str, Any]] = []
+    causes: list[dict[str, Any]] = []
     for lab in labels:
         rec = matched.get(lab.episode)
         if rec is None:

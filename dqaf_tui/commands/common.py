@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from dqaf_tui.errors import UsageError
+from dqaf_tui.errors import TaskFileError, UsageError
 from dqaf_tui.session import ModelOptions, Session
 from dqaf_tui.sources.selection import EpisodeSelection, parse_selection
 
@@ -54,14 +54,29 @@ def model_options(args: argparse.Namespace) -> ModelOptions:
         llm_model=getattr(args, "llm_model", None))
 
 
-def checked_task_file(task_file: Path | str | None) -> Path | None:
-    """The ``--task`` file, which must exist (a usage error otherwise)."""
-    if task_file is not None and not Path(task_file).is_file():
+def checked_task_file(task_file: Path | str | None, *, valid: bool = False) -> Path | None:
+    """The ``--task`` file, which must exist (a usage error otherwise).
+
+    With ``valid``, it must also load (:func:`dqaf_tui.task.load_task`: valid TOML, no
+    unknown key, ...), else it is a usage error with the task file's message. For a
+    command that runs until stopped (``watch``): it refuses a malformed task before it
+    starts, instead of failing every episode with the same error."""
+    if task_file is None:
+        return None
+    if not Path(task_file).is_file():
         raise UsageError(f"--task {task_file}: no such task file")
-    return Path(task_file) if task_file is not None else None
+    if valid:
+        from dqaf_tui.task import load_task
+
+        try:
+            load_task(task_file)
+        except TaskFileError as e:
+            raise UsageError(f"--task {task_file}: {e.reason}") from None
+    return Path(task_file)
 
 
-def session_from_args(args: argparse.Namespace) -> Session:
-    return Session(task_file=checked_task_file(getattr(args, "task", None)),
+def session_from_args(args: argparse.Namespace, *, valid_task: bool = False) -> Session:
+    """The Session of an assessing command; ``valid_task``: see :func:`checked_task_file`."""
+    return Session(task_file=checked_task_file(getattr(args, "task", None), valid=valid_task),
                    models=model_options(args), operator=getattr(args, "operator", None))
 

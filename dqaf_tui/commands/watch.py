@@ -5,6 +5,9 @@ the operator TUI. ``--headless`` runs the same engine without the UI and prints 
 events as JSON lines on stdout (one object per event: ``event``, ``episode``, ``time``,
 ...). ``--exit-when-idle S`` (headless) stops once nothing has been recording or
 analyzing for S seconds, for scripts and tests.
+
+A ``--task`` file that is missing or does not load (invalid TOML, an unknown key, ...)
+is a usage error (exit status 2) before anything starts.
 """
 
 from __future__ import annotations
@@ -46,7 +49,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     if not args.dir.is_dir():
         raise UsageError(f"{args.dir}: not a folder")
-    session = session_from_args(args)
+    # a --task that does not load is refused now, as a missing one is (exit status 2)
+    session = session_from_args(args, valid_task=True)
     if args.headless:
         return run_headless(args, session)
     from dqaf_tui.app import run_app

@@ -125,7 +125,7 @@ class LlmFeedback:
             what=it.what, where=FeedbackWhere(subtask=it.subtask, t_start=it.t_start,
                                               t_end=it.t_end),
             change=it.change, evidence=list(dict.fromkeys(it.evidence)),
-            severity=it.severity, source="llm") for it in answer.items]  # type: ignore[attr-defined]
+            severity=it.severity, source="llm") for it in answer.items]
         problems = validate_feedback(items, assessment)
         with self._lock:
             self.repairs[assessment.episode.id] = list(problems)

@@ -20,10 +20,17 @@ RATIONALE_MAX = 300
 WHAT_MAX = 240
 CHANGE_MAX = 300
 _STRICT = ConfigDict(extra="forbid")
+_Severity = Literal["major", "minor"]
 
 
+# The field types below are built at run time for pydantic's ``create_model``: these
+# two helpers hand them over as values (``Any``), not as annotations mypy would check.
 def _enum(values: tuple[Any, ...]) -> Any:
-    return Literal[values]  # type: ignore[valid-type]
+    return Literal[values]
+
+
+def _list_of(item: Any) -> Any:
+    return list[item]
 
 
 @lru_cache(maxsize=32)
@@ -55,7 +62,7 @@ def feedback_answer_model(evidence_ids: tuple[str, ...], plan_len: int, duration
     else:
         subtask = (None, Field(default=None, description="no plan: always null"))
     if evidence_ids:
-        cites: Any = (list[_enum(evidence_ids)],
+        cites: Any = (_list_of(_enum(evidence_ids)),
                       Field(min_length=1, max_length=len(evidence_ids),
                             description="ids of the evidence items this advice is based on"))
     else:
@@ -71,11 +78,11 @@ def feedback_answer_model(evidence_ids: tuple[str, ...], plan_len: int, duration
         change=(str, Field(min_length=1, max_length=CHANGE_MAX,
                            description="what to do differently next time")),
         evidence=cites,
-        severity=(Literal["major", "minor"], Field(description="as in the evidence")),
+        severity=(_Severity, Field(description="as in the evidence")),
     )
     return create_model(
         "FeedbackAnswer", __config__=_STRICT,
-        items=(list[item], Field(min_length=1, max_length=max_items)),  # type: ignore[valid-type]
+        items=(_list_of(item), Field(min_length=1, max_length=max_items)),
     )
 
 

@@ -23,21 +23,40 @@ import dataclasses
 import logging
 import threading
 import time
-from typing import Any
+from typing import TYPE_CHECKING, Any, Protocol
 
 from dqaf_tui.llm.config import DEFAULT_VLM, OllamaSettings
 from dqaf_tui.llm.health import HealthReport, check_health
 from dqaf_tui.task import Task
 
+if TYPE_CHECKING:
+    from dqaf_tui.analysis.pipeline import Backends
+    from dqaf_tui.llm.client import OllamaClient
+
 logger = logging.getLogger(__name__)
+
+
+class ModelChoice(Protocol):
+    """The model options of the command line (``session.ModelOptions``, a layer above):
+    the server and the model names, None for the default."""
+
+    @property
+    def host(self) -> str | None: ...
+
+    @property
+    def vlm_model(self) -> str | None: ...
+
+    @property
+    def llm_model(self) -> str | None: ...
+
 
 HEALTH_TTL_S = 60.0
 _health_cache: dict[tuple[str, tuple[str, ...]], tuple[float, HealthReport]] = {}
 _cache_lock = threading.Lock()
-_clients: dict[str, Any] = {}
+_clients: dict[str, OllamaClient] = {}
 
 
-def settings_for(models: Any, base: OllamaSettings | None = None) -> OllamaSettings:
+def settings_for(models: ModelChoice, base: OllamaSettings | None = None) -> OllamaSettings:
     """Settings from command-line model options (``host``, ``vlm_model``, ``llm_model``)
     over ``base`` (the config file's settings, else defaults)."""
     base = base or OllamaSettings()
@@ -64,7 +83,7 @@ def cached_health(settings: OllamaSettings) -> HealthReport:
     return report
 
 
-def _client(settings: OllamaSettings) -> Any:
+def _client(settings: OllamaSettings) -> OllamaClient:
     """One client per distinct settings (shared so ``max_in_flight`` bounds the station)."""
     from dqaf_tui.llm.client import OllamaClient
 
@@ -75,9 +94,9 @@ def _client(settings: OllamaSettings) -> Any:
         return _clients[key]
 
 
-def select_model_backends(backends: Any, task: Task, models: Any,
+def select_model_backends(backends: Backends, task: Task, models: ModelChoice,
                           settings: OllamaSettings | None = None,
-                          health: HealthReport | None = None) -> Any:
+                          health: HealthReport | None = None) -> Backends:
     """The stages to use for ``task`` (see the module docstring); ``backends`` is a
     ``pipeline.Backends`` holding the embedded stages, returned updated (a copy)."""
     from dqaf_tui.llm.fallback import FallbackLog, with_fallback

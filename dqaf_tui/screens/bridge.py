@@ -5,7 +5,9 @@ the analysis worker). ``post_message`` is thread-safe, so every event is posted 
 :class:`EngineEvent` except live progress: a recorder writes frames at 30 Hz, and
 the UI only needs the newest update per episode. Those are kept here and announced by
 a single pending :class:`LiveTick`; the UI takes them all when it gets to it, so a busy
-UI thread sees one message however many updates arrived meanwhile.
+UI thread sees one message however many updates arrived meanwhile. After the engine's
+``start()`` (whose start-up scan announces every episode found), :meth:`scanned` posts
+an :class:`EngineScanned` behind them.
 """
 
 from __future__ import annotations
@@ -16,7 +18,7 @@ import threading
 from textual.message_pump import MessagePump
 
 from dqaf_tui.events import Event, LiveUpdate
-from dqaf_tui.screens.messages import EngineEvent, LiveTick
+from dqaf_tui.screens.messages import EngineEvent, EngineScanned, LiveTick
 
 
 class EngineBridge:
@@ -47,6 +49,15 @@ class EngineBridge:
                 message = EngineEvent(event)
         self._post(message)
 
+    def scanned(self) -> None:
+        """The engine's ``start()`` returned (call it from that thread): its start-up
+        scan's events are posted, so an :class:`EngineScanned` posted now comes after
+        them (one queue, first in first out)."""
+        with self._lock:
+            if self._closed:
+                return
+        self._post(EngineScanned())
+
     def take_live(self) -> dict[str, LiveUpdate]:
         """The newest live update per episode since the last call; re-arms the tick."""
         with self._lock:
@@ -60,7 +71,7 @@ class EngineBridge:
             self._closed = True
             self._live.clear()
 
-    def _post(self, message: EngineEvent | LiveTick) -> None:
+    def _post(self, message: EngineEvent | EngineScanned | LiveTick) -> None:
         # RuntimeError: the event loop closed between the check above and the post;
         # the app is shutting down and nobody is left to show the event.
         with contextlib.suppress(RuntimeError):

@@ -1,4 +1,9 @@
-"""Small modal dialogs: the operator's name at start-up, the reason for a redo."""
+"""Small modal dialogs: the operator's name, the reason for a redo.
+
+Both leave with escape, and the app's quit keys (``q``/``ctrl+q``, remappable) quit
+from them: a modal screen hides the app's own bindings, so each dialog binds quit
+itself; a key its text box takes (``q``) is typed, the others (``ctrl+q``) quit.
+"""
 
 from __future__ import annotations
 
@@ -10,29 +15,48 @@ from textual.containers import Vertical
 from textual.screen import ModalScreen
 from textual.widgets import Input, Label
 
+from dqaf_tui import keymap as k
 
-class OperatorPrompt(ModalScreen[str]):
-    """Asks who is operating (recorded with every decision); dismisses with the name."""
+START_HINT = "enter to start · escape: no name for now (asked at the first decision)"
+DECISION_HINT = "enter to record the decision · escape to cancel it"
+
+
+class OperatorPrompt(ModalScreen[str | None]):
+    """Asks who is operating (recorded with every decision); dismisses with the name,
+    or None when left with escape (the app then runs without an operator and asks
+    again at the first decision: ``hint`` says which of the two this is)."""
+
+    BINDINGS: ClassVar = [Binding("escape", "cancel", "Cancel"),
+                          k.binding(k.QUIT, "app.quit", "Quit", show=False)]
+
+    def __init__(self, hint: str = START_HINT) -> None:
+        super().__init__()
+        self.hint = hint
 
     def compose(self) -> ComposeResult:
         with Vertical(classes="dialog"):
             yield Label("Who is operating? (recorded with every decision)")
             yield Input(placeholder="operator name", id="operator")
-            yield Label("enter to start", classes="hint")
+            yield Label(self.hint, classes="hint")
 
     def on_input_submitted(self, event: Input.Submitted) -> None:
         name = event.value.strip()
         if name:
             self.dismiss(name)
         else:
-            self.notify("an operator name is needed", severity="warning")
+            self.notify("an operator name is needed (escape: none for now)",
+                        severity="warning")
+
+    def action_cancel(self) -> None:
+        self.dismiss(None)
 
 
 class RedoReasonPrompt(ModalScreen[str | None]):
     """Asks why an episode is to be redone. Dismisses with the reason ("" = none given)
     or None when cancelled with escape."""
 
-    BINDINGS: ClassVar = [Binding("escape", "cancel", "Cancel")]
+    BINDINGS: ClassVar = [Binding("escape", "cancel", "Cancel"),
+                          k.binding(k.QUIT, "app.quit", "Quit", show=False)]
 
     def __init__(self, key: str) -> None:
         super().__init__()

@@ -3,11 +3,13 @@
 Top: score, verdict, error counts, decision. Then the feedback (what / where / what to
 change), the semantic progress trace with its subtask bands, the telemetry per segment
 against thresholds, and the evidence table whose selected row shows its detail and
-camera frame. On a wide terminal the evidence sits in a right-hand column.
+camera frame. On a wide terminal the evidence sits in a right-hand column. A take that
+could not be assessed shows why (the header and the feedback panel) instead.
 
 Thin: the detail comes from the station, drawn at once from its queue model and then
 as the store has it (read off the UI thread); decisions are forwarded to it. Accept and
-redo are enabled only while an assessment is on screen.
+redo are enabled while an assessment is on screen, and on a failed take (redo marks
+it; the station refuses an accept with a message).
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ from textual.containers import Vertical, VerticalScroll
 from textual.screen import Screen
 
 from dqaf_tui import keymap as k
+from dqaf_tui.episode import EpisodeState
 from dqaf_tui.report import Assessment, Evidence
 from dqaf_tui.screens.messages import RowsChanged
 from dqaf_tui.screens.station import EpisodeDetail, Station
@@ -120,14 +123,16 @@ class EpisodeScreen(Screen[None]):
         self.detail = detail
         self.key = detail.row.key
         row, a = detail.row, detail.assessment
+        failure = self._failure(detail)
         self.query_one(ScoreHeader).show(row.key, a, detail.problem or row.state,
-                                         row.decision, row.decided_by)
-        if (a is not None, bool(row.decision)) != self._binding_state:
-            self._binding_state = (a is not None, bool(row.decision))
+                                         row.decision, row.decided_by, failure, row.path)
+        bindings = (a is not None or failure is not None, bool(row.decision))
+        if bindings != self._binding_state:
+            self._binding_state = bindings
             self.refresh_bindings()
         if same:
             return
-        self.query_one(FeedbackPanel).show(a)
+        self.query_one(FeedbackPanel).show(a, failure)
         trace = self.query_one(ProgressTrace)
         if a is None:
             trace.show([], 0.0, empty="no assessment yet")
@@ -143,6 +148,14 @@ class EpisodeScreen(Screen[None]):
         if a is not None and row.assessment_id is not None:
             assessment_id = row.assessment_id
             self.call_after_refresh(self.station.feedback_displayed, row.key, assessment_id)
+
+    def _failure(self, detail: EpisodeDetail) -> str | None:
+        """Why the take on screen could not be assessed (None unless it failed): the
+        store's reason, else the error this session saw."""
+        row = detail.row
+        if detail.assessment is not None or row.state != EpisodeState.FAILED:
+            return None
+        return row.reason or self.station.model.errors.get(row.key) or "analysis failed"
 
     def on_rows_changed(self, message: RowsChanged) -> None:
         if self.key in message.keys:
@@ -162,7 +175,8 @@ class EpisodeScreen(Screen[None]):
 
     def check_action(self, action: str, parameters: tuple[object, ...]) -> bool | None:
         if action in ("accept", "redo"):
-            return True if self.assessment is not None else None
+            return True if self.detail is not None and (
+                self.assessment is not None or self._failure(self.detail)) else None
         if action == "undo":
             return True if self.detail is not None and self.detail.row.decision else None
         return True

@@ -17,6 +17,12 @@ class EngineEvent(Message):
 
 
 @dataclass
+class EngineScanned(Message):
+    """The engine's start-up scan is done: every episode it found was announced
+    (this message comes after their :class:`EngineEvent` messages)."""
+
+
+@dataclass
 class LiveTick(Message):
     """Live progress is waiting in the bridge (taken with ``EngineBridge.take_live``).
 

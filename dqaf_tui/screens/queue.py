@@ -3,8 +3,8 @@
 Thin: it draws the app's queue model and forwards keys to the station (decisions,
 opening an episode); while another full screen covers it, it only notes that the model
 changed and redraws when it is shown again. Accept and redo apply to the highlighted
-episode and are enabled only when it has an assessment; undo only when it has a
-decision in force.
+episode and are enabled when it has an assessment or failed (a failed take can be
+marked for redo: ``station.decidable``); undo only when it has a decision in force.
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ from textual.widgets import DataTable, Input
 
 from dqaf_tui import keymap as k
 from dqaf_tui.screens.messages import LiveChanged, RowsChanged
-from dqaf_tui.screens.station import Station
+from dqaf_tui.screens.station import Station, decidable
 from dqaf_tui.watch.queue_model import QueueRow
 from dqaf_tui.widgets.key_footer import KeyFooter
 from dqaf_tui.widgets.live_panel import LivePanel
@@ -86,8 +86,7 @@ class QueueScreen(Screen[None]):
         """Refresh the footer only when what the keys can do changed (it is rebuilt
         on every refresh, and rows change many times a second while recording)."""
         row = self.selected()
-        state = (row is not None, row is not None and row.assessed,
-                 row is not None and bool(row.decision))
+        state = (row is not None, decidable(row), row is not None and bool(row.decision))
         if state != self._binding_state:
             self._binding_state = state
             self.refresh_bindings()
@@ -143,7 +142,7 @@ class QueueScreen(Screen[None]):
     def check_action(self, action: str, parameters: tuple[object, ...]) -> bool | None:
         if action in ("accept", "redo"):
             row = self.selected()
-            return True if row is not None and row.assessed else None
+            return True if decidable(row) else None
         if action == "undo":
             row = self.selected()
             return True if row is not None and row.decision else None

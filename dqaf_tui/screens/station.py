@@ -12,6 +12,7 @@ from collections import OrderedDict
 from dataclasses import dataclass
 from typing import Any, Protocol
 
+from dqaf_tui.episode import EpisodeState
 from dqaf_tui.report import Assessment
 from dqaf_tui.watch.queue_model import QueueModel, QueueRow, load_row
 
@@ -26,6 +27,13 @@ class EpisodeDetail:
     assessment: Assessment | None
     problem: str | None = None
     """Why the assessment cannot be shown (unreadable report), when it cannot."""
+
+
+def decidable(row: QueueRow | None) -> bool:
+    """Whether the keys ``a``/``r`` apply to ``row``: it has an assessment, or it failed
+    (a failed take can be marked for redo; accepting it is refused with a message, see
+    :meth:`Station.decide`)."""
+    return row is not None and (row.assessed or row.state == EpisodeState.FAILED)
 
 
 class DetailReader:
@@ -70,7 +78,9 @@ class Station(Protocol):
     plan: list[str]
 
     def decide(self, key: str, action: str) -> None:
-        """Record ``action`` (accept, redo, undo) for ``key``; redo asks for a reason."""
+        """Record ``action`` (accept, redo, undo) for ``key``; redo asks for a reason.
+        A take without an assessment can be marked for redo (the decision refers to
+        no assessment) but not accepted: that is refused with a message."""
 
     def open_episode(self, key: str) -> None:
         """Show the episode screen of ``key``."""

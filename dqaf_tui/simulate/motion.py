@@ -248,7 +248,7 @@ def pick_timeline(rng: np.random.Generator, style: MotionStyle = OPERATOR,
             (grasp, c_grasp), (grasp, c_grasp), (lift, c_grasp), (lift, c_grasp),
             (grasp, c_grasp), (grasp, c_grasp), (grasp, c_open), (pre, c_open),
             (rest, c_open), (rest, c_open)]
-    kfs = []
+    kfs: list[Keyframe] = []
     t, arm, closure = 0.0, rest, c_open
     for (name, step, _, _), dt, (arm_end, c_end) in zip(_SEGMENTS, secs, ends, strict=True):
         kfs.append(Keyframe(t, arm, closure, step, name, stop=not kfs))

@@ -3,6 +3,8 @@
 ``discover(path)`` accepts (``interfaces.md``):
 
 - one xr_teleoperate episode folder (it holds ``data.json``), or that ``data.json``;
+  a ``data.json`` that is not a readable file (a folder, a broken link) still makes
+  the folder an episode, whose ``load()`` raises an error naming it;
 - a LeRobot dataset root (``meta/info.json``): every episode in it;
 - an ``.mcap`` file;
 - any other folder: searched at any depth for the three above, in natural order
@@ -116,7 +118,9 @@ def _is_dataset(path: Path) -> bool:
 
 
 def _is_episode(path: Path) -> bool:
-    return os.path.isfile(os.path.join(path, DATA_FILE))
+    """A folder holding ``data.json``, whatever it is: a ``data.json`` that is a folder
+    makes an episode whose ``load()`` says so, not a folder searched further."""
+    return os.path.lexists(os.path.join(path, DATA_FILE))
 
 
 def discover(path: Path | str, robot_hint: str | None = None,

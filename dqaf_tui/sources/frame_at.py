@@ -14,14 +14,16 @@ import threading
 from collections import OrderedDict
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
     import numpy as np
 
+    from dqaf_tui.episode import Episode, FrameSource
+
 CACHE_SIZE = 4
 
-_CACHE: OrderedDict[tuple[str, int], Any] = OrderedDict()
+_CACHE: OrderedDict[tuple[str, int], Episode] = OrderedDict()
 _CACHE_LOCK = threading.Lock()
 
 
@@ -33,7 +35,7 @@ class CameraFrame:
     caption: str
 
 
-def _episode(folder: Path) -> Any:
+def _episode(folder: Path) -> Episode | None:
     """The episode at ``folder`` (an xr_teleoperate folder), read once per version."""
     from dqaf_tui.sources.unitree_json import is_unitree_episode, read_unitree_episode
 
@@ -60,7 +62,7 @@ def warm_up() -> None:
     import dqaf_tui.sources.unitree_json  # noqa: F401
 
 
-def _nearest(source: Any, t: float) -> int:
+def _nearest(source: FrameSource, t: float) -> int:
     if hasattr(source, "nearest"):
         return int(source.nearest(t))
     times = list(source.times())

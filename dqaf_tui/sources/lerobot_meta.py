@@ -163,13 +163,13 @@ def map_joints(names: Sequence[str] | None, dim: int, robot_hint: str | None = N
                 best.warnings.append(f"{what}: {len(unused)} joints outside profile "
                                      f"{best.profile.name} ignored ({shown})")
             return best
-    prof = _g1_by_length(dim, robot_hint, robot_type)
-    if prof is not None:
-        m = JointMapping(prof, np.arange(dim, dtype=np.intp))
+    g1 = _g1_by_length(dim, robot_hint, robot_type)
+    if g1 is not None:
+        m = JointMapping(g1, np.arange(dim, dtype=np.intp))
         if names:
             m.warnings.append(f"{what}: joint names not recognised; {dim} values taken in "
-                              f"the G1 conversion order of {prof.name}")
-        if robot_hint is None and prof.hand is HandType.INSPIRE \
+                              f"the G1 conversion order of {g1.name}")
+        if robot_hint is None and g1.hand is HandType.INSPIRE \
                 and "inspire" not in robot_type.lower():
             m.warnings.append("6 hand values per side: Inspire assumed (set robot = "
                               "\"g1_brainco\" in the task file for BrainCo hands)")
@@ -181,12 +181,12 @@ def map_joints(names: Sequence[str] | None, dim: int, robot_hint: str | None = N
     label = robot_type or "unknown robot"
     prof = generic_profile(robot_type or "generic", joint_names)
     used: set[int] = set()
-    cols = []
+    order: list[int] = []
     for n in prof.joint_names:  # generic_profile regroups arm and hand joints
         i = next(k for k, x in enumerate(joint_names) if x == n and k not in used)
         used.add(i)
-        cols.append(i)
-    m = JointMapping(prof, np.array(cols, dtype=np.intp))
+        order.append(i)
+    m = JointMapping(prof, np.array(order, dtype=np.intp))
     m.warnings.append(f"{label!r} has no built-in profile: generic profile from "
                       f"{'the recorded joint names' if names else 'unnamed columns'} "
                       "(position limits unknown, so action saturation needs calibration)")
@@ -262,8 +262,8 @@ def read_v2_episodes(root: Path, info: dict[str, Any], video_keys: list[str],
         keys = {"episode_chunk": i // chunks, "episode_index": i}
         tasks = [t for t in r.get("tasks") or [] if isinstance(t, str)]
         length = r.get("length") if isinstance(r.get("length"), int) else None
-        videos = {k: (root / _fmt(video_tpl, video_key=k, **keys), 0.0, None)
-                  for k in video_keys}
+        videos: dict[str, tuple[Path, float, float | None]] = {
+            k: (root / _fmt(video_tpl, video_key=k, **keys), 0.0, None) for k in video_keys}
         out.append(EpisodeMeta(i, length, tasks, root / _fmt(data_tpl, **keys), videos))
     return out
 

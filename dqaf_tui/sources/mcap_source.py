@@ -173,7 +173,9 @@ def _message_data(path: Path, offset: int, slot: int, cache: dict[int, list[Any]
         return Message.read(body, length).data
     cache.clear()
     cache[offset] = records = breakup_chunk(Chunk.read(body))
-    return records[slot].data
+    message = records[slot]
+    assert isinstance(message, Message)  # the scan keeps the slots of messages only
+    return message.data
 
 
 @dataclass

@@ -37,7 +37,7 @@ from typing import Any
 import numpy as np
 import orjson
 
-from dqaf_tui.episode import Episode, EpisodeState, SourceFormat
+from dqaf_tui.episode import Episode, EpisodeState, FrameSource, SourceFormat
 from dqaf_tui.errors import EpisodeReadError
 from dqaf_tui.robots import HANDS, PART_ORDER, BodyPart, RobotProfile, profile_for_ee_length
 from dqaf_tui.sources.frames import JpegFrames
@@ -237,7 +237,8 @@ class FrameRows:
         sizes = self.robot.part_sizes()
         for kind, chunks in (("states", self._state), ("actions", self._command)):
             out = np.full((m, self.robot.dim), np.nan)
-            groups = [fr.get(kind) for fr in frames]
+            # each a dict once the malformed ones are replaced (below)
+            groups: list[Any] = [fr.get(kind) for fr in frames]
             present = [isinstance(g, dict) for g in groups]
             if not all(present):
                 self.bad[kind] += present.count(False)
@@ -291,7 +292,7 @@ class FrameRows:
 def _fps(header: dict[str, Any], notes: list[str]) -> float:
     info = header.get("info")
     image = info.get("image") if isinstance(info, dict) else None
-    fps = image.get("fps") if isinstance(image, dict) else None
+    fps: Any = image.get("fps") if isinstance(image, dict) else None  # a JSON value
     if type(fps) in _NUMBER and math.isfinite(fps) and fps > 0:
         return float(fps)
     notes.append(f"info.image.fps missing or invalid ({fps!r}): {DEFAULT_FPS:g} Hz assumed")
@@ -325,7 +326,7 @@ def _build(folder: Path, header: dict[str, Any], rows: FrameRows,
 
 
 def _camera_sources(folder: Path, rows: FrameRows, t: np.ndarray,
-                    warnings: list[str]) -> dict[str, JpegFrames]:
+                    warnings: list[str]) -> dict[str, FrameSource]:
     """Group image references per camera; check existence with one directory listing."""
     colors_dir = folder / "colors"
     try:

@@ -106,10 +106,10 @@ def decode_typed(raw: bytes, robot_hint: str | None = None) -> TypedColumns | No
             return None
     except OverflowError:
         return None
-    kinds = [_kind_rows(list(map(attrgetter(kind), frames))) for kind in _KINDS]
-    if kinds[0] is None or kinds[1] is None or kinds[0][0] != kinds[1][0]:
+    states, actions = [_kind_rows(list(map(attrgetter(kind), frames))) for kind in _KINDS]
+    if states is None or actions is None or states[0] != actions[0]:
         return None
-    (widths, state), (_, command) = kinds
+    (widths, state), (_, command) = states, actions
     n_hand = widths[2]
     if widths[3] != n_hand:
         return None

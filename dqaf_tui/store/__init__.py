@@ -16,6 +16,7 @@ migrations), :mod:`.db` (the Store's operations), :mod:`.decisions` (folding the
 :mod:`.rows` (rows, states, errors).
 """
 
+from dqaf_tui.episode import EpisodeState
 from dqaf_tui.store.connection import DB_NAME, STATE_DIR_NAME, default_state_dir
 from dqaf_tui.store.db import Store, episode_key
 from dqaf_tui.store.rows import (
@@ -23,7 +24,6 @@ from dqaf_tui.store.rows import (
     DecisionAction,
     DecisionRow,
     EpisodeRow,
-    EpisodeState,
     NothingToUndo,
     StoreError,
     UnknownEpisode,

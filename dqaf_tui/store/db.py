@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from dqaf_tui import __version__
+from dqaf_tui.episode import EpisodeState
 from dqaf_tui.store import decisions as decision_log
 from dqaf_tui.store.connection import Database
 from dqaf_tui.store.rows import (
@@ -23,7 +24,6 @@ from dqaf_tui.store.rows import (
     DecisionAction,
     DecisionRow,
     EpisodeRow,
-    EpisodeState,
     NothingToUndo,
     StoreError,
     UnknownEpisode,

@@ -1,6 +1,8 @@
 """Finding episode folders in a recordings tree and naming them.
 
-An episode folder is one holding ``data.json`` (any recorder version), or an
+An episode folder is one holding ``data.json`` (any recorder version; a ``data.json``
+that is a folder too, so that its tracker fails saying so instead of it being skipped
+in silence), or an
 ``episode_*`` folder holding only ``colors/`` (a pre-v1.3 recorder writes JPEGs while
 recording and ``data.json`` at the end). Hidden folders (``.dqaf`` state, editor
 files) are skipped, symbolic links are not followed (no loops), and an episode's own
@@ -21,8 +23,9 @@ EPISODE_SUBDIRS = ("colors", "depths", "audios")
 
 
 def is_episode_dir(path: Path) -> bool:
-    """True for a folder with ``data.json``, or an ``episode_*`` folder with ``colors/``."""
-    if (path / DATA_FILE).is_file():
+    """True for a folder with ``data.json`` (a file, or anything else by that name), or
+    an ``episode_*`` folder with ``colors/``."""
+    if os.path.lexists(path / DATA_FILE):
         return True
     return path.name.startswith("episode_") and (path / "colors").is_dir()
 
@@ -34,7 +37,8 @@ def scan(root: Path) -> Iterator[Path]:
         return
     for dirpath, dirnames, filenames in os.walk(root, followlinks=False):
         d = Path(dirpath)
-        if DATA_FILE in filenames or (d.name.startswith("episode_") and "colors" in dirnames):
+        if (DATA_FILE in filenames or DATA_FILE in dirnames
+                or (d.name.startswith("episode_") and "colors" in dirnames)):
             if d != root:
                 yield d
             dirnames[:] = []

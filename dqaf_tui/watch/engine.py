@@ -26,6 +26,7 @@ import time
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from dqaf_tui.episode import EpisodeState
 from dqaf_tui.errors import DqafError
@@ -45,6 +46,9 @@ from dqaf_tui.watch.discovery import episode_dir_of, scan
 from dqaf_tui.watch.live import LiveAssessment
 from dqaf_tui.watch.observer import start_observer
 from dqaf_tui.watch.tracker import Tracker
+
+if TYPE_CHECKING:
+    from watchdog.observers.api import BaseObserver
 
 logger = logging.getLogger(__name__)
 
@@ -81,7 +85,7 @@ class Engine:
         self._pool = ThreadPoolExecutor(max_workers=semantic_concurrency,
                                         thread_name_prefix="dqaf-semantic")
         self._threads: list[threading.Thread] = []
-        self._observer = None
+        self._observer: BaseObserver | None = None
         self._logged: set[str] = set()  # repeating failures already logged (see _once)
         self.backends_status = "starting"
         self.observer_kind = "none"
@@ -164,16 +168,25 @@ class Engine:
             return
         task, _ = self._task(d)
         self._describe_backends(d)
+        # Queued, not recording: only the tracker's first look can say it is being
+        # recorded (a finished recording never is), so that is where `recording` comes
+        # from, and a `recording` left by an earlier run is not believed either.
         if row is None or row.fingerprint != fp:
-            self.store.upsert_episode(key, d, fp, "unitree_json", task=task,
-                                      operator=self.session.operator, state=EpisodeState.RECORDING)
+            row = self.store.upsert_episode(key, d, fp, "unitree_json", task=task,
+                                            operator=self.session.operator,
+                                            state=EpisodeState.DISCOVERED)
+        pending = self.store.needs_analysis(key, fp)
+        state = EpisodeState(row.state)
+        if not pending and state != EpisodeState.ASSESSED:
+            self.store.set_state(key, EpisodeState.ASSESSED)
+            state = EpisodeState.ASSESSED
+        elif pending and state in (EpisodeState.RECORDING, EpisodeState.ASSESSED):
+            self.store.set_state(key, EpisodeState.DISCOVERED)
+            state = EpisodeState.DISCOVERED
         if key not in self._known:
             self._known.add(key)
-            self.emit(Discovered(key, path=str(d), task=task,
-                                 state=row.state if row is not None else EpisodeState.RECORDING))
-        if not self.store.needs_analysis(key, fp):
-            if row is not None and row.state != EpisodeState.ASSESSED:
-                self.store.set_state(key, EpisodeState.ASSESSED)
+            self.emit(Discovered(key, path=str(d), task=task, state=state))
+        if not pending:
             return
         self._announced.discard(key)
         self.trackers[key] = Tracker(key, d, self.quiet_seconds, robot=self._robot(d))

@@ -26,7 +26,7 @@ from dqaf_tui.analysis.backends import Attributed, NotesLog, SemanticBackend
 from dqaf_tui.analysis.metrics import METRICS, texts_of
 from dqaf_tui.analysis.pipeline import Backends, Context, assess
 from dqaf_tui.analysis.segments import runs, statuses
-from dqaf_tui.analysis.telemetry import measure
+from dqaf_tui.analysis.telemetry import TelemetryMeasurement, measure
 from dqaf_tui.analysis.thresholds import resolve
 from dqaf_tui.episode import Episode
 from dqaf_tui.events import Alert, Event, LiveUpdate
@@ -124,7 +124,7 @@ class LiveAssessment:
         with self._lock:
             return [self.cached.cache[t] for t in sorted(self.cached.cache)]
 
-    def _telemetry_alerts(self, meas, done: int) -> None:
+    def _telemetry_alerts(self, meas: TelemetryMeasurement, done: int) -> None:
         for name in METRICS:
             lv = self._thresholds.get("segment", name)
             vals = meas.segment_values(name)[:done]

@@ -11,7 +11,7 @@ from __future__ import annotations
 from collections.abc import Iterable
 from dataclasses import dataclass, field, replace
 from datetime import datetime
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 from dqaf_tui.episode import EpisodeState
 from dqaf_tui.events import (
@@ -24,6 +24,9 @@ from dqaf_tui.events import (
     LiveUpdate,
     StateChanged,
 )
+
+if TYPE_CHECKING:
+    from dqaf_tui.store import Store
 
 SortKey = Literal["newest", "oldest", "id", "score", "state"]
 SORT_KEYS: tuple[SortKey, ...] = ("newest", "oldest", "id", "score", "state")
@@ -63,7 +66,7 @@ class QueueRow:
         return " ".join(parts).lower()
 
 
-def load_row(store: Any, key: str) -> QueueRow | None:
+def load_row(store: Store, key: str) -> QueueRow | None:
     """The queue row of ``key`` from the store (None if the store has never seen it)."""
     ep = store.episode(key)
     if ep is None:
@@ -82,7 +85,7 @@ def load_row(store: Any, key: str) -> QueueRow | None:
     return row
 
 
-def load_rows(store: Any, keys: Iterable[str] | None = None) -> dict[str, QueueRow]:
+def load_rows(store: Store, keys: Iterable[str] | None = None) -> dict[str, QueueRow]:
     """Rows of ``keys`` (default: every episode in the store)."""
     if keys is None:
         keys = [ep.key for ep in store.episodes()]
@@ -129,6 +132,26 @@ class QueueModel:
     errors: dict[str, str] = field(default_factory=dict)
     filter_text: str = ""
     sort: SortKey = "newest"
+    told: set[tuple[str, str]] = field(default_factory=set)
+    """(episode, error) pairs already told to the operator: the engine reports one
+    failure twice (a state change and an error event), and again after a restart."""
+
+    def load(self, rows: Iterable[QueueRow]) -> None:
+        """Put the rows read at start-up. A failure they record was told when it
+        happened: the same error found again (the engine retries) is not told again."""
+        for row in rows:
+            self.put(row)
+            if row.state == EpisodeState.FAILED and row.reason:
+                self.told.add((row.key, row.reason))
+
+    def _tell(self, key: str | None, message: str) -> tuple[str, str, str] | None:
+        """The notice of an error, once per episode and message (engine-wide errors,
+        without an episode, every time)."""
+        if key is not None:
+            if (key, message) in self.told:
+                return None
+            self.told.add((key, message))
+        return (message, key or "engine", "error")
 
     def put(self, row: QueueRow) -> None:
         """Store a row; live data ends once the episode is no longer recording."""
@@ -136,7 +159,7 @@ class QueueModel:
         if row.state not in (EpisodeState.RECORDING, EpisodeState.DISCOVERED):
             self.live.pop(row.key, None)
 
-    def set_state(self, key: str, state: str, reason: str | None = None) -> None:
+    def set_state(self, key: str, state: EpisodeState, reason: str | None = None) -> None:
         """Apply a state change before the store is read again (shown at once)."""
         row = self.rows.get(key) or QueueRow(key=key)
         self.put(replace(row, state=state, reason=reason))
@@ -157,17 +180,20 @@ class QueueModel:
         if isinstance(ev, EngineError):
             if key:
                 self.errors[key] = ev.message
-            return Applied(key=key, notice=(ev.message, key or "engine", "error"))
+            return Applied(key=key, notice=self._tell(key, ev.message))
         if key is None:
             return Applied()
         if isinstance(ev, Discovered):
-            self.rows.setdefault(key, QueueRow(key=key, path=ev.path, task=ev.task,
-                                               state=ev.state))
+            # the engine's state wins over a row read before it looked (which may hold
+            # a `recording` left by an earlier run: a found recording is queued)
+            row = self.rows.get(key)
+            self.put(QueueRow(key=key, path=ev.path, task=ev.task, state=ev.state)
+                     if row is None else replace(row, state=ev.state))
         elif isinstance(ev, StateChanged):
             self.set_state(key, ev.state, ev.reason)
             if ev.state == EpisodeState.FAILED:
                 self.errors[key] = ev.reason or "analysis failed"
-                return Applied(key=key, notice=(self.errors[key], key, "error"))
+                return Applied(key=key, notice=self._tell(key, self.errors[key]))
         elif isinstance(ev, Alert):
             self.add_alert(ev)
             return Applied(key=key, notice=(f"{ev.metric}: {ev.message}", key, "warning"),

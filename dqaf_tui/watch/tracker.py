@@ -1,8 +1,11 @@
 """The life of one episode folder as the recorder writes it (``recording-format.md``).
 
-States: ``recording`` (``data.json`` or ``colors/`` growing) -> ``complete`` (the
+States: ``discovered`` (not looked at yet: the first :meth:`Tracker.tick` decides) ->
+``recording`` (``data.json`` or ``colors/`` growing) -> ``complete`` (the
 document is terminated: its closing ``}`` was read) or ``aborted`` (unterminated, and
-neither ``data.json`` nor ``colors/`` changed for ``quiet_seconds``). A pre-v1.3
+neither ``data.json`` nor ``colors/`` changed for ``quiet_seconds``). An episode found
+finished (at start-up, say) goes from ``discovered`` straight to how it ended, never
+through ``recording``: the quiet period counts from its files' last write. A pre-v1.3
 recording (JPEGs only, then ``data.json`` at once) is ``recording`` until its
 ``data.json`` is complete; if it never appears within the quiet period the episode
 ``failed``. Completion is decided by the parser reaching the end of the document, so a
@@ -48,7 +51,7 @@ class Tracker:
     path: Path
     quiet_seconds: float = 5.0
     robot: str | None = None
-    state: EpisodeState = EpisodeState.RECORDING
+    state: EpisodeState = EpisodeState.DISCOVERED  # until the first tick has looked
     reason: str | None = None
     new_frames: int = 0
     _reader: UnitreeLiveReader | None = None
@@ -68,7 +71,7 @@ class Tracker:
     def last_change_age(self) -> float:
         return time.monotonic() - self._changed_at
 
-    def tick(self) -> str:
+    def tick(self) -> EpisodeState:
         """Read what was appended and update the state; returns the state."""
         if self.finished:
             return self.state
@@ -95,6 +98,8 @@ class Tracker:
             self.reason = "no data.json appeared: the recorder stopped before writing it"
         elif quiet:
             self.state = EpisodeState.ABORTED
+        else:  # unterminated and written to within the quiet period: being recorded
+            self.state = EpisodeState.RECORDING
         return self.state
 
     @property

@@ -1,4 +1,5 @@
-"""The evidence table: one row per evidence item, worst first; the cursor selects one.
+"""The evidence table: one row per evidence item, worst first (for a take that cannot be
+judged, the item that says why); the cursor selects one.
 
 The status reads ``exceed major`` for a major item, ``exceed``, ``near`` or ``info``
 (an idle lead-in or lead-out, with its duration) otherwise; ``info`` rows come last.
@@ -55,8 +56,10 @@ def _value(e: Evidence) -> str:
 
 
 def ordered(evidence: list[Evidence]) -> list[Evidence]:
-    """Exceeded before near, major before minor, then by time."""
-    return sorted(evidence, key=lambda e: (_ORDER[e.status], _SEVERITY[e.severity],
+    """Why a take cannot be judged (``unusable_recording``) first, then exceeded before
+    near, major before minor, then by time."""
+    return sorted(evidence, key=lambda e: (e.metric != "unusable_recording",
+                                           _ORDER[e.status], _SEVERITY[e.severity],
                                            e.t_start, e.id))
 
 

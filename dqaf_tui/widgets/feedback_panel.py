@@ -1,7 +1,8 @@
 """The feedback: what went wrong, where (subtask and time window), and what to change.
 
 Each item is a short block, major items first, with the evidence ids it cites so the
-operator can find them in the evidence table.
+operator can find them in the evidence table. A take that could not be assessed shows
+the error instead, and that it can be marked for redo.
 """
 
 from __future__ import annotations
@@ -39,12 +40,29 @@ def feedback_block(item: FeedbackItem, plan: list[str]) -> Text:
     return text
 
 
+def failure_block(reason: str) -> Text:
+    """What an operator reads for a take that could not be assessed: the error, and
+    that it can be marked for redo."""
+    text = Text()
+    text.append(" FAILED ", style=_MARK["major"][1])
+    text.append(" ")
+    text.append("This take could not be assessed: ", style="bold")
+    text.append(reason, style="bold red")
+    text.append("\n  change ", style="dim")
+    text.append("Redo the take, and mark this one for redo. A recording that is fixed "
+                "on disk is assessed again.", style="bold green")
+    return text
+
+
 class FeedbackPanel(WrappedText):
     """The feedback items of one assessment (see module docstring)."""
 
-    def show(self, assessment: Assessment | None) -> None:
+    def show(self, assessment: Assessment | None, failure: str | None = None) -> None:
+        """The items of ``assessment``; without one, why the take could not be
+        assessed (``failure``, in full) and what to do, or that none is there yet."""
         if assessment is None:
-            self.update(Text("no assessment yet", style="dim italic"))
+            self.update(Text("no assessment yet", style="dim italic") if failure is None
+                        else failure_block(failure))
             return
         items = sorted(assessment.feedback, key=lambda f: (f.severity != "major",
                                                            f.where.t_start))

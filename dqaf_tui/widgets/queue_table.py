@@ -4,6 +4,10 @@ Rows come from the queue model in display order; :meth:`QueueTable.show` rebuild
 table and keeps the cursor on the same episode (or on the top row when it was there,
 so with newest-first order the cursor follows the latest episode). Live progress only
 rewrites the state cell of its row (:meth:`QueueTable.show_live`).
+
+The verdict cell words the verdict as :mod:`~dqaf_tui.widgets.verdict_style` does
+(``cannot judge: redo`` without a score, ``pass, 2 to fix``); for a take that failed or
+stopped without an assessment it shows the beginning of the reason.
 """
 
 from __future__ import annotations
@@ -19,6 +23,7 @@ from dqaf_tui.episode import EpisodeState
 from dqaf_tui.events import LiveUpdate
 from dqaf_tui.watch.queue_model import QueueRow
 from dqaf_tui.widgets.score_style import score_style
+from dqaf_tui.widgets.verdict_style import clip, failure_text, verdict_label
 
 COLUMNS = (("episode", "episode"), ("task", "task"), ("state", "state"), ("dur", "dur"),
            ("score", "score"), ("verdict", "verdict"), ("M/m", "errors"), ("decision", "decision"))
@@ -27,9 +32,11 @@ _STATE_STYLES = {EpisodeState.RECORDING: "bold red", EpisodeState.ANALYZING: "cy
                  EpisodeState.FAILED: "bold red", EpisodeState.COMPLETE: "",
                  EpisodeState.DISCOVERED: "dim"}
 _DECISIONS = {"accept": ("✓ accept", "bold green"), "redo": ("↻ redo", "bold magenta")}
+REASON_CELLS = 18
 
 
 def _cut(text: str, n: int) -> str:
+    """The end of ``text`` (an episode key or task: their last part tells them apart)."""
     return text if len(text) <= n else "…" + text[-(n - 1):]
 
 
@@ -61,13 +68,17 @@ def row_cells(row: QueueRow, live: LiveUpdate | None, error: str | None) -> list
         score = Text(f"{row.score:.1f}", style=f"bold {score_style(row.score)}")
     ended_badly = row.state in (EpisodeState.FAILED, EpisodeState.ABORTED)
     problem = error or (row.reason if ended_badly else None)
+    outcome = verdict_label(row.verdict, row.major, (row.report or {}).get("verdict_basis"))
+    errors = "" if row.major is None else f"{row.major}/{row.minor or 0}"
     if problem and not row.assessed:
-        verdict: Text | str = Text(_cut(problem, 18), style="red")
-    elif row.verdict:
-        verdict = Text(row.verdict, style="green" if row.verdict == "pass" else "bold red")
+        verdict: Text | str = Text(clip(failure_text(problem, row.path), REASON_CELLS),
+                                   style="red")
+    elif outcome is not None:
+        verdict = Text(outcome.short, style=outcome.style)
+        if not outcome.judged:  # a score and counts of a take that cannot be judged mislead
+            score, errors = "", ""
     else:
         verdict = ""
-    errors = "" if row.major is None else f"{row.major}/{row.minor or 0}"
     label, style = _DECISIONS.get(row.decision or "", ("", ""))
     return [_cut(row.key, 24), _cut(row.task or "", 12), state_cell(row, live), dur, score,
             verdict, errors, Text(label, style=style)]

@@ -216,12 +216,22 @@ class Metric(Protocol):
 
     name: str
     unit: str
-    default_threshold: Mapping[str, float]
+
+    # The tables are read-only members (properties), so that a metric may hold any
+    # Mapping: the metrics hold MappingProxyType tables, which a settable Mapping
+    # member would refuse (a mutable member's type is invariant).
+    @property
+    def default_threshold(self) -> Mapping[str, float]: ...
+
     #: per level (``episode``, ``segment``): the lowest threshold and spread that
     #: carry physical meaning (used when the experts' values say nothing, and as a
     #: bound on hand edits)
-    threshold_floor: Mapping[str, float]
-    spread_floor: Mapping[str, float]
+    @property
+    def threshold_floor(self) -> Mapping[str, float]: ...
+
+    @property
+    def spread_floor(self) -> Mapping[str, float]: ...
+
     #: a calibrated threshold lies at least this far above the experts' median (0:
     #: no such bound): differences smaller than it are not a change in quality
     median_margin: float

@@ -80,7 +80,7 @@ class Saturation:
             ev.notes.append("no valid arm dimension: saturation undefined")
             return ev
         z = near[:, valid]
-        ev.arrays["saturated"] = z.any(axis=1)
+        ev.arrays["saturated"] = np.any(z, axis=1)  # numpy's stubs type z.any as maybe scalar
         ev.arrays["fraction"] = z.mean(axis=1)
         return ev
 
