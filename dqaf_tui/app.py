@@ -6,6 +6,12 @@ the :class:`~dqaf_tui.screens.bridge.EngineBridge` as messages on the UI thread.
 store is read and written off the UI thread (``asyncio.to_thread``), one refresh at a
 time so newer reads are never overtaken by older ones, and decisions in the order the
 operator made them.
+
+What the engine's start-up scan found (:class:`~dqaf_tui.watch.backlog.Backlog`) is
+assessed without opening or announcing each episode: one notice says when all of it is.
+Only takes recorded while watching open by themselves (or, when the operator is busy,
+are announced with the key that opens them). The operator prompt can be left with
+escape: the station then runs without an operator and asks at the first decision.
 """
 
 from __future__ import annotations

@@ -12,7 +12,10 @@ Threads:
 - a small pool computes live semantic updates (model calls never hold the loop).
 
 At start-up every episode is fingerprinted: an unchanged, already assessed episode is
-never analyzed twice; episodes left ``analyzing`` by a crash are resumed. One bad
+never analyzed twice; episodes left ``analyzing`` by a crash are resumed. An episode
+to assess is ``discovered`` (queued) until its tracker's first look says whether it is
+still ``recording`` or already ended (``complete``, ``aborted``): a finished recording
+found at start-up is never reported as recording. One bad
 episode never stops the others: its failure is stored and reported as an event, and
 logged with its traceback (``dqaf_tui.logs``). Recordings are only read.
 """

@@ -170,14 +170,17 @@ def compute(inp: MetricInput, windows: Sequence[tuple[int, int]]) -> MetricValue
         undefined = int(np.isnan(vals).sum())
         if undefined and episode[name] is not None:
             notes.append(f"{name}: undefined in {undefined} of {len(bounds)} windows")
-    _no_smoothness_when_still(bounds, per_window, evidence, notes)
+    _no_smoothness_when_still(bounds, per_window, episode, evidence, notes, n)
     return MetricValues(episode, per_window, evidence, notes)
 
 
 def _no_smoothness_when_still(bounds: Sequence[tuple[int, int]],
                               per_window: dict[str, np.ndarray],
-                              evidence: dict[str, StepEvidence], notes: list[str]) -> None:
-    """LDLJ -> NaN in windows where the arms hold still (module docstring)."""
+                              episode: dict[str, float | None],
+                              evidence: dict[str, StepEvidence], notes: list[str],
+                              n: int) -> None:
+    """LDLJ -> NaN in windows where the arms hold still (module docstring), and None
+    over the episode by the same rule (the whole episode is a window too)."""
     static, ldlj = evidence["static_fraction"], evidence["ldlj"]
     if not static.scalars.get("defined") or not ldlj.scalars.get("defined"):
         return
@@ -197,6 +200,11 @@ def _no_smoothness_when_still(bounds: Sequence[tuple[int, int]],
             continue
         values[j] = np.nan
         hidden += 1
+    if episode["ldlj"] is not None and n and still.mean() >= STILL_FOR_SMOOTHNESS \
+            and float(np.median(jerk[still])) <= TREMOR_FACTOR * ref:
+        episode["ldlj"] = None
+        notes.append(f"ldlj: not judged over the episode: the arms were still "
+                     f"{STILL_FOR_SMOOTHNESS:.0%} of the time or more")
     if hidden:
         notes.append(f"ldlj: not judged in {hidden} windows where the arms were "
                      f"still {STILL_FOR_SMOOTHNESS:.0%} of the time or more")
