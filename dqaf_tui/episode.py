@@ -14,6 +14,7 @@ Contract:
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from enum import StrEnum
@@ -23,6 +24,18 @@ from typing import Protocol
 import numpy as np
 
 from dqaf_tui.robots import ARMS, HANDS, BodyPart, RobotProfile
+
+#: Recording rates (Hz) a teleoperation episode can have: the G1 recorder writes 30 Hz,
+#: cameras and joint streams run at most at a few hundred. Outside this range the value is
+#: a corrupt header, not a rate, and sizing filters by it would exhaust memory (a
+#: 1e5 Hz header asked the smoothing filter for a 400 000-sample window).
+PLAUSIBLE_FPS = (1.0, 1000.0)
+
+
+def plausible_fps(fps: object) -> bool:
+    """``fps`` is a finite number inside :data:`PLAUSIBLE_FPS` (a bool is no number)."""
+    return (isinstance(fps, int | float) and not isinstance(fps, bool)
+            and math.isfinite(fps) and PLAUSIBLE_FPS[0] <= fps <= PLAUSIBLE_FPS[1])
 
 
 class EpisodeState(StrEnum):

@@ -214,7 +214,8 @@ def test_robot_that_never_moves_is_caught(setup) -> None:
     assert with_trace.verdict == "fail"  # the plan was never completed
 
 
-@pytest.mark.parametrize("fps", [0.0, -30.0, float("nan"), float("inf")])
+@pytest.mark.parametrize("fps", [0.0, -30.0, float("nan"), float("inf"), 1e5, 1e9, 1e-300,
+                                 0.5, 2000.0])
 def test_unusable_frame_rate(setup, fps: float) -> None:
     ep, task, kin = setup
     for a in both_ways(replace(ep, fps=fps), task, kin):
@@ -264,3 +265,4 @@ def test_xr_arm_with_missing_joints_is_excluded_with_warning(tmp_path: Path, set
         assert warned(a, "right_arm")
         assert warned(a, "no finite command sample", "kRightElbow")
         assert a.metrics["static_fraction"] is not None
+

@@ -274,3 +274,23 @@ def test_reader_never_writes(tmp_path):
     assert checksums(folder) == before
     assert (sorted(os.listdir(folder)), sorted(os.listdir(folder / "colors"))) == listing
     assert ep.n_frames == 4
+
+
+@pytest.mark.parametrize("fps", ["1e5", "1e9", "1e-300", "0.5"])
+def test_an_absurd_recorder_fps_is_replaced_not_used(tmp_path, fps):
+    """The header names an absurd rate (a corrupt file): the reader warns and assumes
+    30 Hz instead of sizing filters by it (1e5 Hz used to ask the smoothing filter for
+    a 400 000-sample window: a minute, then a MemoryError)."""
+    from dqaf_tui.analysis.pipeline import assess
+    from dqaf_tui.task import Task
+
+    folder = tmp_path / "episode_0001"
+    record(folder, n=90, cams=(), fps=30.0)
+    raw = (folder / "data.json").read_text()
+    assert raw.count('"fps": 30.0') == 2          # the image and depth blocks
+    (folder / "data.json").write_text(raw.replace('"fps": 30.0', f'"fps": {fps}'))
+    ep = read_unitree_episode(folder)
+    assert ep.fps == 30.0 and ep.duration == pytest.approx(90 / 30.0)
+    assert any("implausible" in w for w in ep.warnings)
+    a = assess(ep, Task(name="t"))
+    assert a.episode.fps == 30.0 and a.episode.duration_s == pytest.approx(90 / 30.0)

@@ -347,7 +347,8 @@ def test_non_ascii_text_and_fps_fallback(tmp_path):
     w.json_path.write_text(raw.replace('"fps": 30.0', '"fps": "fast"'), encoding="utf-8")
     ep = read_unitree_episode(folder)
     assert ep.task_text == goal and ep.id == "episode_0001"
-    assert ep.fps == 30.0 and any("info.image.fps missing or invalid" in x for x in ep.warnings)
+    assert ep.fps == 30.0 and any("info.image.fps missing, invalid or implausible" in x
+                                for x in ep.warnings)
     assert ep.meta["version"] == "1.0.0" and ep.meta["text"]["goal"] == goal
 
 

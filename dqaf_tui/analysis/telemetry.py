@@ -27,7 +27,7 @@ import numpy as np
 
 from dqaf_tui.analysis.metrics import MetricConfig, MetricInput, MetricValues, compute
 from dqaf_tui.analysis.segments import Window, segment_windows
-from dqaf_tui.episode import Episode
+from dqaf_tui.episode import Episode, plausible_fps
 from dqaf_tui.robots import RobotProfile
 
 #: Magnitude beyond which a joint without known limits holds no physical position.
@@ -84,15 +84,17 @@ def compact_notes(notes: list[str]) -> list[str]:
 
 
 def with_usable_rate(episode: Episode) -> Episode:
-    """The episode itself when its fps is a positive number, else a copy whose fps is
-    the median step of its timestamps (30 Hz without usable timestamps), warned."""
+    """The episode itself when its fps is a plausible rate (``episode.plausible_fps``),
+    else a copy whose fps is the median step of its timestamps, or 30 Hz when those do
+    not give a plausible rate either, warned."""
     fps = episode.fps
-    if isinstance(fps, int | float) and np.isfinite(fps) and fps > 0:
+    if plausible_fps(fps):
         return episode
     t = np.asarray(episode.t, dtype=np.float64)
     steps = np.diff(t) if t.size > 1 else np.zeros(0)
     steps = steps[np.isfinite(steps) & (steps > 0)]
     rate = 1.0 / float(np.median(steps)) if steps.size else 30.0
+    rate = rate if plausible_fps(rate) else 30.0
     warnings = [*episode.warnings,
                 f"fps {fps!r} unusable: {rate:.4g} Hz from the timestamps"]
     return replace(episode, fps=rate, warnings=warnings)

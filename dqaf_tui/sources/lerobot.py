@@ -28,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-from dqaf_tui.episode import Episode, EpisodeState, SourceFormat
+from dqaf_tui.episode import PLAUSIBLE_FPS, Episode, EpisodeState, SourceFormat, plausible_fps
 from dqaf_tui.errors import EpisodeReadError
 from dqaf_tui.sources.lerobot_meta import (
     EpisodeMeta,
@@ -75,11 +75,13 @@ class LeRobotDataset:
         self.is_v3 = self.version.startswith("v3")
         fps = info.get("fps")
         self.fps_warning: str | None = None
-        if isinstance(fps, int | float) and not isinstance(fps, bool) and fps > 0:
+        if plausible_fps(fps):
             self.fps = float(fps)
         else:
             self.fps = 30.0
-            self.fps_warning = f"meta/info.json fps missing or invalid ({fps!r}): 30 Hz assumed"
+            self.fps_warning = (f"meta/info.json fps missing, invalid or implausible "
+                                f"({fps!r}; a rate lies in {PLAUSIBLE_FPS[0]:g}-"
+                                f"{PLAUSIBLE_FPS[1]:g} Hz): 30 Hz assumed")
         self.robot_type = str(info.get("robot_type") or "")
         self.features: dict[str, Any] = info["features"]
         self.video_keys = [k for k, v in self.features.items()

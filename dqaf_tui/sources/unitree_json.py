@@ -25,7 +25,6 @@ The recording is never written to.
 
 from __future__ import annotations
 
-import math
 import os
 import stat
 from collections import Counter
@@ -37,7 +36,14 @@ from typing import Any
 import numpy as np
 import orjson
 
-from dqaf_tui.episode import Episode, EpisodeState, FrameSource, SourceFormat
+from dqaf_tui.episode import (
+    PLAUSIBLE_FPS,
+    Episode,
+    EpisodeState,
+    FrameSource,
+    SourceFormat,
+    plausible_fps,
+)
 from dqaf_tui.errors import EpisodeReadError
 from dqaf_tui.robots import HANDS, PART_ORDER, BodyPart, RobotProfile, profile_for_ee_length
 from dqaf_tui.sources.frames import JpegFrames
@@ -293,9 +299,10 @@ def _fps(header: dict[str, Any], notes: list[str]) -> float:
     info = header.get("info")
     image = info.get("image") if isinstance(info, dict) else None
     fps: Any = image.get("fps") if isinstance(image, dict) else None  # a JSON value
-    if type(fps) in _NUMBER and math.isfinite(fps) and fps > 0:
+    if type(fps) in _NUMBER and plausible_fps(fps):
         return float(fps)
-    notes.append(f"info.image.fps missing or invalid ({fps!r}): {DEFAULT_FPS:g} Hz assumed")
+    notes.append(f"info.image.fps missing, invalid or implausible ({fps!r}; a rate lies in "
+                 f"{PLAUSIBLE_FPS[0]:g}-{PLAUSIBLE_FPS[1]:g} Hz): {DEFAULT_FPS:g} Hz assumed")
     return DEFAULT_FPS
 
 

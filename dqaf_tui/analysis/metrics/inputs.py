@@ -30,7 +30,7 @@ from typing import Literal, Protocol
 
 import numpy as np
 
-from dqaf_tui.episode import Episode
+from dqaf_tui.episode import Episode, plausible_fps
 from dqaf_tui.robots import ARMS, BodyPart
 
 LdljSource = Literal["command", "state"]
@@ -250,12 +250,14 @@ class Metric(Protocol):
 
 
 def _rate(fps: float, t: np.ndarray, notes: list[str]) -> tuple[float, float]:
-    """``(fps, dt)``: the episode's fps if usable, else the median step of ``t``."""
-    if np.isfinite(fps) and fps > 0:
+    """``(fps, dt)``: the episode's fps if plausible, else the median step of ``t`` (if
+    that is a plausible rate; else 30 Hz)."""
+    if plausible_fps(fps):
         return float(fps), 1.0 / float(fps)
     steps = np.diff(t) if t.size > 1 else np.zeros(0)
     steps = steps[np.isfinite(steps) & (steps > 0)]
     dt = float(np.median(steps)) if steps.size else 1.0 / 30.0
+    dt = dt if plausible_fps(1.0 / dt) else 1.0 / 30.0
     notes.append(f"fps {fps!r} unusable: {1.0 / dt:.3g} Hz from the timestamps")
     return 1.0 / dt, dt
 
