@@ -19,7 +19,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from enum import StrEnum
 from pathlib import Path
-from typing import Protocol
+from typing import Protocol, TypeGuard
 
 import numpy as np
 
@@ -32,7 +32,7 @@ from dqaf_tui.robots import ARMS, HANDS, BodyPart, RobotProfile
 PLAUSIBLE_FPS = (1.0, 1000.0)
 
 
-def plausible_fps(fps: object) -> bool:
+def plausible_fps(fps: object) -> TypeGuard[int | float]:
     """``fps`` is a finite number inside :data:`PLAUSIBLE_FPS` (a bool is no number)."""
     return (isinstance(fps, int | float) and not isinstance(fps, bool)
             and math.isfinite(fps) and PLAUSIBLE_FPS[0] <= fps <= PLAUSIBLE_FPS[1])
