@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
+import time
 from pathlib import Path
 from typing import Any
 
@@ -90,3 +92,18 @@ def checksums(folder: Path) -> dict[str, tuple[str, int, int]]:
             out[str(p.relative_to(folder))] = (
                 hashlib.sha256(p.read_bytes()).hexdigest(), st.st_size, st.st_mtime_ns)
     return out
+
+
+def recorder_died_long_ago(folder: Path, seconds_ago: float = 3600.0) -> None:
+    """An unterminated 1.5 s episode (45 frames of a slow right-arm motion) whose
+    recorder stopped writing ``seconds_ago``: its files' times are set back so."""
+    w = RecorderWriter(folder, fps=30.0)
+    w.create()
+    arm = [0.1, 0.2, 0.0, 0.5, 0.0, 0.0, 0.0]
+    for i in range(45):
+        q = {"left_arm": arm, "right_arm": [a + 0.003 * i for a in arm],
+             "left_ee": [1.0] * 6, "right_ee": [1.0] * 6}
+        w.add(q, q)
+    then = time.time() - seconds_ago
+    for p in (folder / "data.json", folder / "colors"):
+        os.utime(p, (then, then))

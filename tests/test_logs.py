@@ -16,10 +16,10 @@ import os
 import subprocess
 import sys
 import threading
-import time
 from pathlib import Path
 
 import pytest
+from waiting import wait_for
 
 import dqaf_tui.analysis.pipeline as pipeline
 from dqaf_tui.cli import main
@@ -42,11 +42,6 @@ def task_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return out
 
 
-def wait_for(pred, timeout: float = 30.0) -> bool:
-    end = time.monotonic() + timeout
-    while time.monotonic() < end and not pred():
-        time.sleep(0.05)
-    return pred()
 
 
 def test_an_exception_in_one_assessment_is_logged_with_its_traceback(

@@ -10,10 +10,10 @@ import hashlib
 import shutil
 import threading
 import time
-from collections.abc import Callable
 from pathlib import Path
 
 import pytest
+from waiting import wait_for
 
 from dqaf_tui.analysis.pipeline import assess
 from dqaf_tui.events import Alert, Assessed, EngineError, Event, LiveUpdate, StateChanged
@@ -24,15 +24,6 @@ from dqaf_tui.sources.unitree_json import read_unitree_episode
 from dqaf_tui.store import Store
 from dqaf_tui.watch.discovery import scan
 from dqaf_tui.watch.engine import Engine
-
-
-def wait_for(pred: Callable[[], bool], timeout: float = 20.0) -> bool:
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        if pred():
-            return True
-        time.sleep(0.05)
-    return pred()
 
 
 @pytest.fixture(scope="module")

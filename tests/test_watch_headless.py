@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
 import shutil
 import subprocess
 import sys
@@ -21,9 +20,9 @@ from pathlib import Path
 from typing import IO, Any
 
 import pytest
+from recorder_fixtures import recorder_died_long_ago
 
 from dqaf_tui.simulate import EpisodeSpec, simulate, write_episode
-from dqaf_tui.simulate.recorder import RecorderWriter
 from dqaf_tui.store import Store
 
 pytestmark = pytest.mark.slow
@@ -155,16 +154,7 @@ def test_an_unterminated_episode_quiet_since_long_is_aborted_at_start(
     """A recorder that died an hour ago: the watcher needs no new quiet period."""
     root = tmp_path / "recordings"
     folder = _task_folder(root, template) / "episode_0007"
-    w = RecorderWriter(folder, fps=30.0)
-    w.create()
-    arm = [0.1, 0.2, 0.0, 0.5, 0.0, 0.0, 0.0]
-    for i in range(45):
-        q = {"left_arm": arm, "right_arm": [a + 0.003 * i for a in arm],
-             "left_ee": [1.0] * 6, "right_ee": [1.0] * 6}
-        w.add(q, q)
-    hour_ago = time.time() - 3600
-    for p in (folder / "data.json", folder / "colors"):
-        os.utime(p, (hour_ago, hour_ago))
+    recorder_died_long_ago(folder)
     run = run_watch(root, tmp_path / "state", quiet_s=20.0, timeout=60)
     assert run.returncode == 0 and "Traceback" not in run.stderr, run.stderr
     key = "pick cube/episode_0007"

@@ -9,34 +9,23 @@ while the engine watches is ``recording`` while it grows.
 
 from __future__ import annotations
 
-import os
 import shutil
 import threading
-import time
-from collections.abc import Callable
 from pathlib import Path
 
 import pytest
+from recorder_fixtures import recorder_died_long_ago
+from waiting import wait_for
 
 from dqaf_tui.episode import EpisodeState
 from dqaf_tui.events import Assessed, Discovered, Event, StateChanged
 from dqaf_tui.fingerprint import fingerprint
 from dqaf_tui.session import Session
 from dqaf_tui.simulate import EpisodeSpec, simulate, write_episode
-from dqaf_tui.simulate.recorder import RecorderWriter
 from dqaf_tui.store import Store, episode_key
 from dqaf_tui.watch.discovery import scan
 from dqaf_tui.watch.engine import Engine
 from dqaf_tui.watch.queue_model import QueueModel, QueueRow, load_rows
-
-
-def wait_for(pred: Callable[[], bool], timeout: float = 30.0) -> bool:
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        if pred():
-            return True
-        time.sleep(0.05)
-    return pred()
 
 
 @pytest.fixture(scope="module")
@@ -125,16 +114,7 @@ def test_an_aborted_recording_found_at_start_is_never_recording(
     shutil.copy(template / "task.toml", task_dir / "task.toml")
     shutil.copytree(template / "experts", task_dir / "experts")
     folder = task_dir / "episode_0007"
-    w = RecorderWriter(folder, fps=30.0)
-    w.create()
-    arm = [0.1, 0.2, 0.0, 0.5, 0.0, 0.0, 0.0]
-    for i in range(45):
-        q = {"left_arm": arm, "right_arm": [a + 0.003 * i for a in arm],
-             "left_ee": [1.0] * 6, "right_ee": [1.0] * 6}
-        w.add(q, q)
-    hour_ago = time.time() - 3600
-    for p in (folder / "data.json", folder / "colors"):
-        os.utime(p, (hour_ago, hour_ago))
+    recorder_died_long_ago(folder)
     key = episode_key(root, folder)
     station = Station()
     engine = _start(root, tmp_path / "state", station)
