@@ -37,7 +37,7 @@ from dqaf_tui.errors import DqafError, UsageError
 from dqaf_tui.fingerprint import fingerprint
 from dqaf_tui.handles import FailedHandle, discover_all
 from dqaf_tui.session import Session
-from dqaf_tui.sources.unitree_json import last_change_wall
+from dqaf_tui.sources.recorder_activity import last_change_wall
 from dqaf_tui.store import Store, episode_key
 from dqaf_tui.task import Task
 

@@ -63,18 +63,6 @@ _ROBOT_SAMPLE = 50
 DEFAULT_FPS = 30.0
 
 
-def last_change_wall(path: Path) -> float:
-    """Wall-clock time of the latest write to an episode folder's data.json or colors/
-    (0 when neither is there): how long ago the recorder last wrote."""
-    times = []
-    for p in (path / DATA_FILE, path / "colors"):
-        try:
-            times.append(os.stat(p).st_mtime)
-        except OSError:
-            continue
-    return max(times, default=0.0)
-
-
 def is_unitree_episode(path: Path | str) -> bool:
     """A folder holding a ``data.json`` file."""
     try:

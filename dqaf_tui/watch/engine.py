@@ -43,7 +43,7 @@ from dqaf_tui.events import (
 )
 from dqaf_tui.fingerprint import fingerprint
 from dqaf_tui.session import Session, describe_backends
-from dqaf_tui.sources.unitree_json import last_change_wall
+from dqaf_tui.sources.recorder_activity import last_change_wall
 from dqaf_tui.store import Store, episode_key
 from dqaf_tui.watch.discovery import episode_dir_of, scan
 from dqaf_tui.watch.live import LiveAssessment

@@ -24,7 +24,8 @@ from pathlib import Path
 
 from dqaf_tui.episode import Episode, EpisodeState
 from dqaf_tui.errors import EpisodeReadError
-from dqaf_tui.sources.unitree_json import DATA_FILE, UnitreeLiveReader, last_change_wall
+from dqaf_tui.sources.recorder_activity import last_change_wall
+from dqaf_tui.sources.unitree_json import DATA_FILE, UnitreeLiveReader
 
 _UNSEEN = (-2, 0, 0)  # no signature read yet
 
