@@ -37,7 +37,7 @@ from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
 
-from test_tui_fakes import FakeEngine, StubSession, make_assessment
+from tui_fakes import FakeEngine, StubSession, make_assessment
 
 from dqaf_tui.app import DqafApp
 from dqaf_tui.keymap import LoadedKeymap

@@ -47,10 +47,12 @@ from dqaf_tui.screens.messages import (
 )
 from dqaf_tui.screens.palette import StationCommands
 from dqaf_tui.screens.queue import QueueScreen
-from dqaf_tui.screens.startup import EngineFactory, Started, decision_counts, open_engine
+from dqaf_tui.screens.startup import Started, decision_counts, open_engine
 from dqaf_tui.screens.station import DetailReader, EpisodeDetail
 from dqaf_tui.screens.toasts import ToastSweeper
+from dqaf_tui.session import Session
 from dqaf_tui.watch.backlog import Backlog
+from dqaf_tui.watch.engine_api import EngineFactory, StationEngine
 from dqaf_tui.watch.queue_model import QueueModel, load_rows
 from dqaf_tui.widgets.frame_view import warm_up
 from dqaf_tui.widgets.status_bar import StatusInfo
@@ -73,22 +75,22 @@ class DqafApp(App[int]):
         k.binding(k.OPEN_LATEST, "open_latest", "Latest", show=False),
     ]
     COMMANDS = App.COMMANDS | {StationCommands}
-    HORIZONTAL_BREAKPOINTS: ClassVar = [(0, "-narrow"), (110, "-wide")]
+    HORIZONTAL_BREAKPOINTS = [(0, "-narrow"), (110, "-wide")]  # noqa: RUF012 (Textual's)
 
     status: reactive[StatusInfo] = reactive(StatusInfo)
 
-    def __init__(self, root: Path, session: Any, operator: str | None = None,
+    def __init__(self, root: Path, session: Session, operator: str | None = None,
                  state_dir: Path | None = None, auto_open: bool = True,
                  engine_factory: EngineFactory | None = None,
                  keys: k.LoadedKeymap | None = None) -> None:
         super().__init__()
         self.root, self.session, self.state_dir = Path(root), session, state_dir
-        self.operator = operator or getattr(session, "operator", None)
+        self.operator = operator or session.operator
         self.auto_open = auto_open
         self._factory = engine_factory
         self._keys = keys
         self.keys_in_use = dict(k.DEFAULT_KEYS)
-        self.engine: Any = None
+        self.engine: StationEngine | None = None
         self.bridge = EngineBridge(self)
         self.model = QueueModel()
         self.backlog = Backlog()
@@ -128,8 +130,7 @@ class DqafApp(App[int]):
 
     def _set_operator(self, name: str | None) -> None:
         self.operator = name
-        if hasattr(self.session, "operator"):
-            self.session.operator = name
+        self.session.operator = name
         self._set_status(operator=name or "")
 
     def _named_for_decision(self, name: str | None, key: str, action: str) -> None:
@@ -166,7 +167,7 @@ class DqafApp(App[int]):
         for problem in started.problems:
             self.notify(problem, title="task", severity="error", timeout=15)
         self._set_status(task=started.task, **started.counts,
-                         backends=str(getattr(self.engine, "backends_status", "")))
+                         backends=started.engine.backends_status)
         self._broadcast(RowsChanged(frozenset(started.rows)))
         # What start-up built (Textual, the models, the rows) lives as long as the app:
         # out of the collector's full passes (dqaf_tui.runtime), until run_app returns.
@@ -186,7 +187,7 @@ class DqafApp(App[int]):
         self._tell_backlog()
         done = self.model.apply(message.event)
         if done.backends is not None:
-            status = getattr(self.engine, "backends_status", "") or done.backends
+            status = (self.engine.backends_status if self.engine else "") or done.backends
             self._set_status(backends=str(status))
         if done.notice is not None and self.backlog.announces_itself(done.key):
             self._notice(*done.notice)
@@ -260,13 +261,16 @@ class DqafApp(App[int]):
             self.run_worker(self._refresh_loop(), group="refresh", exit_on_error=False)
 
     async def _refresh_loop(self) -> None:
+        engine = self.engine
+        if engine is None:  # _refresh starts this loop only once the engine is there
+            return
         try:
             while self._dirty:
                 keys, self._dirty = self._dirty, set()
-                rows = await asyncio.to_thread(load_rows, self.engine.store, keys)
+                rows = await asyncio.to_thread(load_rows, engine.store, keys)
                 for row in rows.values():
                     self.model.put(row)
-                counts = await asyncio.to_thread(decision_counts, self.engine.store,
+                counts = await asyncio.to_thread(decision_counts, engine.store,
                                                  self.operator)
                 self._set_status(**counts)
                 self._broadcast(RowsChanged(frozenset(keys)))
@@ -355,19 +359,26 @@ class DqafApp(App[int]):
                         title=f"accept {key}", severity="warning")
         elif action == "redo":
             self.push_screen(RedoReasonPrompt(key),
-                             lambda reason: None if reason is None
-                             else self._record(key, "redo", reason or None))
+                             lambda reason: self._redo_with(key, reason))
         else:
             self._record(key, action)
+
+    def _redo_with(self, key: str, reason: str | None) -> None:
+        """The redo dialog's answer: None (escape) records nothing; "" is no reason."""
+        if reason is not None:
+            self._record(key, "redo", reason or None)
 
     @work(group="decide", exit_on_error=False)
     async def _record(self, key: str, action: str, reason: str | None = None) -> None:
         row = self.model.rows.get(key)
         shown = row is not None and row.assessment_id is not None \
             and self._shown.get(key) == row.assessment_id
+        engine, operator = self.engine, self.operator
+        if engine is None or operator is None:  # decide() checked both before the dialog
+            return
         async with self._decide_lock:
             try:
-                await asyncio.to_thread(self.engine.decide, key, action, self.operator,
+                await asyncio.to_thread(engine.decide, key, action, operator,
                                         reason=reason, feedback_shown=shown)
             except Exception as exc:  # nothing to undo, a store error: tell, never crash
                 logger.warning("%s %s: %s", action, key, exc,
@@ -399,7 +410,7 @@ class DqafApp(App[int]):
         self._stop_engine()
 
 
-def run_app(root: Path, session: Any, operator: str | None, state_dir: Path | None,
+def run_app(root: Path, session: Session, operator: str | None, state_dir: Path | None,
             auto_open: bool = True, engine_factory: EngineFactory | None = None) -> int:
     """Run the operator TUI on the recordings under ``root`` until the operator quits.
 

@@ -21,7 +21,7 @@ A defect is **found** when the report holds a major evidence item of the right k
 (``KINDS``) whose window overlaps the injected one. A case **should fail** when it is
 incomplete (cut) or carries four defects; every other case should pass (the method's
 verdict: pass while major errors <= 3 and the plan is complete). ``bench/bench_accuracy.py``
-prints the figures; ``tests/test_accuracy_real.py`` asserts their floors.
+prints the figures; ``tests/unit/test_accuracy_real.py`` asserts their floors.
 """
 
 from __future__ import annotations

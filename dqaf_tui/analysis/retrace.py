@@ -77,7 +77,7 @@ episodes (``g1_inspire_pick_bottle``, arm command), clean and with retraces inje
   redo is 0.72-1.22 (the measured state: 0.78-1.27), so none is reported; the 453
   injected retraces found cost 0.07 median where the arm had moved more than 0.5 rad,
   0.20 median and 0.31 at most where it had moved 0.1-0.2 rad: the wobble (0.028 rad
-  RMS in norm) against the motion. Synthetic (``tests/test_retrace.py``): a retrace of
+  RMS in norm) against the motion. Synthetic (``tests/unit/test_retrace.py``): a retrace of
   a 0.86 rad reach with that wobble costs ~0.05; a reach-grasp-lift-put down-retract
   with holds of 0.3-3 s costs at least 0.47.
 - ``min_distance = 0.12`` rad: just above the reach of the stillest 1.5-3 s of every

@@ -17,15 +17,20 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from dqaf_tui.commands.common import add_episodes_option
 from dqaf_tui.errors import DqafError, UsageError
+
+if TYPE_CHECKING:
+    from dqaf_tui.episode import Episode
+    from dqaf_tui.task import Task, Thresholds
 
 #: Representative experts kept as references (``analysis.reference_choice``).
 DEFAULT_REFERENCES = 3
 
 
-def add_parser(sub: argparse._SubParsersAction) -> None:
+def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p = sub.add_parser("calibrate", help="set a task's thresholds from expert episodes",
                        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("paths", nargs="+", type=Path, metavar="EXPERT_PATH")
@@ -91,8 +96,8 @@ def run(args: argparse.Namespace) -> int:
     return 1 if failed else 0
 
 
-def _choose_references(args: argparse.Namespace, task, episodes: list, paths: list[Path],
-                       ids: list[str]) -> None:
+def _choose_references(args: argparse.Namespace, task: Task, episodes: list[Episode],
+                       paths: list[Path], ids: list[str]) -> None:
     """Add ``--references`` medoid experts to ``[reference].episodes`` unless the task
     file lists some already; the captioned ``[reference].episode`` stays first (module
     ``analysis.reference_choice``)."""
@@ -105,7 +110,8 @@ def _choose_references(args: argparse.Namespace, task, episodes: list, paths: li
             print(f"references: the task file lists {len(ref.all_episodes)}; unchanged",
                   file=sys.stderr)
         return
-    primary = ref.episode.resolve() if ref is not None and ref.episode else None
+    captioned = ref.episode if ref is not None else None
+    primary = captioned.resolve() if captioned is not None else None
     first = next((i for i, (p, n) in enumerate(zip(paths, ids, strict=True))
                   if primary is not None and p.resolve() == primary and "#" not in n), None)
     if primary is not None and first is None:  # the captioned one is no expert here
@@ -113,19 +119,19 @@ def _choose_references(args: argparse.Namespace, task, episodes: list, paths: li
     else:
         chosen = choose(episodes, args.references, first)
     picked = [ids[next(i for i, e in enumerate(episodes) if e is c)] for c in chosen]
-    if primary is None:
+    if captioned is None:
         write_references(args.task, picked[0], picked[1:])
         shown = picked
     else:
         write_references(args.task, None, picked[1:] if first is not None else picked)
-        shown = [*relative_ids([ref.episode], args.task),
+        shown = [*relative_ids([captioned], args.task),
                  *(picked[1:] if first is not None else picked)]
     print(f"references written to {args.task}: {', '.join(shown)}"
           + ("" if len(shown) > 1 else " (only one: progress is steadier with 3-5)"),
           file=sys.stderr)
 
 
-def _print(th, task_file: Path) -> None:
+def _print(th: Thresholds, task_file: Path) -> None:
     from rich.console import Console
     from rich.table import Table
 

@@ -32,7 +32,7 @@ TASK_HELP = ("task name to keep, or a task file (*.toml): used to assess episode
              "assess, keeping the episodes of its task")
 
 
-def add_parser(sub: argparse._SubParsersAction) -> None:
+def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p = sub.add_parser("export", help="write a manifest of filtered, assessed episodes",
                        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("dir", type=Path, metavar="DIR", help="recordings folder")

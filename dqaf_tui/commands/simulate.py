@@ -9,7 +9,7 @@ from __future__ import annotations
 import argparse
 
 
-def add_parser(sub: argparse._SubParsersAction) -> None:
+def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     from dqaf_tui.simulate import add_arguments, run
 
     p = sub.add_parser("simulate", help="write synthetic G1 episodes (demo, tests)",

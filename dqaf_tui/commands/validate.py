@@ -27,7 +27,7 @@ from dqaf_tui.commands.state_log import logged
 from dqaf_tui.errors import DqafError
 
 
-def add_parser(sub: argparse._SubParsersAction) -> None:
+def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p = sub.add_parser("validate", help="agreement of the assessments with expert labels",
                        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("dir", type=Path, metavar="DIR", help="recordings folder")

@@ -18,6 +18,7 @@ import sys
 import threading
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import orjson
 
@@ -25,8 +26,12 @@ from dqaf_tui.commands.common import add_assessing_options, session_from_args
 from dqaf_tui.commands.state_log import logged
 from dqaf_tui.errors import UsageError
 
+if TYPE_CHECKING:
+    from dqaf_tui.events import Event
+    from dqaf_tui.session import Session
 
-def add_parser(sub: argparse._SubParsersAction) -> None:
+
+def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p = sub.add_parser("watch", help="watch a recordings folder (the operator TUI)",
                        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("dir", type=Path, metavar="DIR")
@@ -59,12 +64,12 @@ def run(args: argparse.Namespace) -> int:
                    auto_open=not args.no_auto_open)
 
 
-def run_headless(args: argparse.Namespace, session) -> int:
+def run_headless(args: argparse.Namespace, session: Session) -> int:
     from dqaf_tui.watch.engine import Engine
 
     out_lock = threading.Lock()
 
-    def emit(event) -> None:
+    def emit(event: Event) -> None:
         line = orjson.dumps(event.to_json(), option=orjson.OPT_SERIALIZE_NUMPY)
         with out_lock:
             sys.stdout.buffer.write(line + b"\n")

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import asyncio
 import logging
-from typing import Any, ClassVar, Protocol, cast
+from typing import ClassVar, Protocol, cast
 
 from textual import work
 from textual.app import ComposeResult
@@ -28,6 +28,7 @@ from dqaf_tui.analytics.curves import WINDOW
 from dqaf_tui.analytics.operator_progress import ISSUE_WINDOW, OperatorProgress, read_views
 from dqaf_tui.screens.messages import RowsChanged
 from dqaf_tui.sources.detect import natural_key
+from dqaf_tui.watch.engine_api import StationEngine
 from dqaf_tui.widgets.key_footer import KeyFooter
 from dqaf_tui.widgets.operator_chart import OperatorChart
 from dqaf_tui.widgets.operator_panels import (
@@ -50,7 +51,7 @@ class ProgressSource(Protocol):
     """What the screen reads of the app: its operator and its engine's store."""
 
     operator: str | None
-    engine: Any
+    engine: StationEngine | None
 
 
 def _step_binding(binding_id: str, arrow: str, action: str, description: str) -> Binding:

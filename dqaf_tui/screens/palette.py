@@ -6,6 +6,7 @@ from, and is offered only when that screen would accept it now (its ``check_acti
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from functools import partial
 
 from textual.command import DiscoveryHit, Hit, Hits, Provider
@@ -37,7 +38,7 @@ class StationCommands(Provider):
                 out.append((title, action, help_text))
         return out
 
-    def _runner(self, action: str) -> partial[object]:
+    def _runner(self, action: str) -> Callable[[], object]:
         target = self.screen if hasattr(self.screen, f"action_{action}") else self.app
         return partial(target.run_action, action)
 

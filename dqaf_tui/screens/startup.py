@@ -8,19 +8,20 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from datetime import date
 from pathlib import Path
-from typing import Any
 
 from dqaf_tui.errors import DqafError
+from dqaf_tui.events import Event
+from dqaf_tui.session import Session
+from dqaf_tui.store import Store
+from dqaf_tui.watch.engine_api import EngineFactory, StationEngine
 from dqaf_tui.watch.queue_model import QueueRow, load_rows
 
 logger = logging.getLogger(__name__)
 
-EngineFactory = Callable[..., Any]
-
 
 @dataclass
 class Started:
-    engine: Any
+    engine: StationEngine
     rows: dict[str, QueueRow]
     task: str
     plan: list[str]
@@ -28,7 +29,7 @@ class Started:
     problems: list[str] = field(default_factory=list)
 
 
-def task_summary(session: Any, root: Path) -> tuple[str, list[str]]:
+def task_summary(session: Session, root: Path) -> tuple[str, list[str]]:
     """(name, plan) of the task the session resolves for ``root`` ("task per folder"
     when neither ``--task`` nor a task file above the recordings names one)."""
     from dqaf_tui.task import find_task_file
@@ -39,14 +40,14 @@ def task_summary(session: Any, root: Path) -> tuple[str, list[str]]:
     return task.name, list(task.plan)
 
 
-def decision_counts(store: Any, operator: str | None) -> dict[str, int]:
+def decision_counts(store: Store, operator: str | None) -> dict[str, int]:
     """Today's accepted and redo counts of ``operator``, for the status bar."""
     counts = store.decision_counts(date.today(), operator=operator)
     return {"accepted": counts.get("accepted", 0), "redo": counts.get("redo", 0)}
 
 
-def open_engine(factory: EngineFactory | None, root: Path, session: Any,
-                state_dir: Path | None, on_event: Callable[[Any], None],
+def open_engine(factory: EngineFactory | None, root: Path, session: Session,
+                state_dir: Path | None, on_event: Callable[[Event], None],
                 operator: str | None) -> Started:
     """Build the engine (not started yet) and read what the UI shows first. A bad task
     file is a problem to report, not a reason to stop watching; an engine that cannot
@@ -59,7 +60,9 @@ def open_engine(factory: EngineFactory | None, root: Path, session: Any,
         task, plan = "task?", []
         problems.append(str(exc))
     if factory is None:
-        from dqaf_tui.watch.engine import Engine as factory
+        from dqaf_tui.watch.engine import Engine
+
+        factory = Engine
     engine = factory(root, session, state_dir=state_dir, on_event=on_event)
     return Started(engine, load_rows(engine.store), task, plan,
                    decision_counts(engine.store, operator), problems)

@@ -10,10 +10,11 @@ import logging
 import threading
 from collections import OrderedDict
 from dataclasses import dataclass
-from typing import Any, Protocol
+from typing import Protocol
 
 from dqaf_tui.episode import EpisodeState
 from dqaf_tui.report import Assessment
+from dqaf_tui.store import Store
 from dqaf_tui.watch.queue_model import QueueModel, QueueRow, load_row
 
 logger = logging.getLogger(__name__)
@@ -46,7 +47,7 @@ class DetailReader:
         self._lock = threading.Lock()
         self._size = size
 
-    def read(self, store: Any, key: str) -> EpisodeDetail | None:
+    def read(self, store: Store, key: str) -> EpisodeDetail | None:
         """``key``'s detail as the store has it now (call it off the UI thread)."""
         row = load_row(store, key)
         return None if row is None else self.detail(row)

@@ -15,6 +15,8 @@ milliseconds for each toast that goes, nothing otherwise.
 
 from __future__ import annotations
 
+from typing import Any
+
 from textual.app import App, ScreenStackError
 from textual.css.query import NoMatches
 from textual.screen import Screen
@@ -25,7 +27,7 @@ SWEEP_SECONDS = 0.25
 class ToastSweeper:
     """Repaints ``app``'s current screen after a toast left it (module docstring)."""
 
-    def __init__(self, app: App[object], every_s: float = SWEEP_SECONDS) -> None:
+    def __init__(self, app: App[Any], every_s: float = SWEEP_SECONDS) -> None:
         self._app = app
         self._screen: Screen[object] | None = None
         self._toasts = 0

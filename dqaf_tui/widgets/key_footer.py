@@ -9,7 +9,7 @@ nothing; only a different set of keys (another screen's, a remapped key) recompo
 Signals arriving before the footer got round to the last one are merged.
 
 It leans on Textual's private ``FooterKey`` and its ``_disabled``: Textual is pinned
-exactly for it (``pyproject.toml``), and ``tests/test_key_footer.py`` checks that it
+exactly for it (``pyproject.toml``), and ``tests/tui/test_key_footer.py`` checks that it
 shows the same keys in the same states as the stock ``Footer`` would.
 """
 
@@ -32,7 +32,7 @@ class KeyFooter(Footer):
         self._shown: Shown | None = None
         self._pending = False
 
-    def bindings_changed(self, screen: Screen) -> None:
+    def bindings_changed(self, screen: Screen[object]) -> None:
         """The screen's bindings may have changed. Keys that only changed state are
         dimmed or undimmed now (so the next frame shows them right); anything else is
         looked at after the next refresh, once however many signals come meanwhile."""

@@ -23,6 +23,7 @@ class WrappedText(Static):
         (always before the widget's first layout)."""
         if layout is None:
             width, height = self.size
-            layout = not width or visualize(self, content).get_height(self.styles,
-                                                                       width) != height
+            visual = visualize(self, content)
+            # Textual's Widget passes its styles as these rules too (widget.py)
+            layout = not width or visual.get_height(self.styles, width) != height  # type: ignore[arg-type]
         super().update(content, layout=layout)

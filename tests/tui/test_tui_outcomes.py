@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from rich.console import Group
-from test_tui_fakes import make_app, make_assessment, settle
+from tui_fakes import make_app, make_assessment, settle
 
 from dqaf_tui.analysis.pipeline import assess
 from dqaf_tui.report import Assessment, ErrorCounts
@@ -30,7 +30,7 @@ from dqaf_tui.widgets.queue_table import QueueTable
 from dqaf_tui.widgets.verdict_style import VerdictLabel, clip, failure_text, verdict_label
 
 SIZE = (120, 40)
-SAMPLE = Path(__file__).resolve().parent.parent / "sample_episodes" / "pick_can"
+SAMPLE = Path(__file__).resolve().parents[2] / "sample_episodes" / "pick_can"
 
 
 def header(app: Any) -> str:

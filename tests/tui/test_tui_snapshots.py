@@ -2,7 +2,7 @@
 
 The store is filled before the app starts (a clock ticking 1 ms per row keeps the
 order fixed); the displayed folder is a fixed path that need not exist. Update them
-with ``pytest tests/test_tui_snapshots.py --snapshot-update`` and look at the SVGs.
+with ``pytest tests/tui/test_tui_snapshots.py --snapshot-update`` and look at the SVGs.
 """
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
-from test_tui_fakes import FixedClock, make_app, make_assessment, settle
+from tui_fakes import FixedClock, make_app, make_assessment, settle
 
 from dqaf_tui.events import LiveUpdate
 from dqaf_tui.store import Store

@@ -23,7 +23,7 @@ from dqaf_tui.runtime import (
     tui_runtime,
 )
 
-SAMPLE = Path(__file__).resolve().parent.parent / "sample_episodes" / "pick_can"
+SAMPLE = Path(__file__).resolve().parents[2] / "sample_episodes" / "pick_can"
 
 
 @pytest.fixture

@@ -29,7 +29,7 @@ from dqaf_tui.simulate.defects import SATURATED_JOINTS
 from dqaf_tui.sources.unitree_json import read_unitree_episode
 from dqaf_tui.task import load_task
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 SAMPLES = ROOT / "sample_episodes" / "pick_can"
 
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 import statistics
 from pathlib import Path
 
-from test_tui_fakes import FixedClock, make_app, make_assessment, settle
+from tui_fakes import FixedClock, make_app, make_assessment, settle
 
 from dqaf_tui.keymap import parse_keymap
 from dqaf_tui.report import Assessment, ErrorCounts, Evidence, FeedbackItem, FeedbackWhere

@@ -4,7 +4,7 @@
 ``decide`` and ``backends_status``, over a REAL store; the test plays the watcher and
 the analysis by calling its helpers, which raise each event from another thread as
 the real engine does. :func:`make_assessment` builds a real ``Assessment`` with fixed
-values. The tests at the bottom check the doubles themselves.
+values. ``tui/test_fakes.py`` checks the doubles themselves.
 """
 
 from __future__ import annotations
@@ -204,24 +204,3 @@ def make_app(tmp_path: Path, operator: str | None = "ana", root: Path | None = N
     kwargs.setdefault("keys", LoadedKeymap())
     return DqafApp(root or tmp_path / "recordings", StubSession(operator), operator,
                    tmp_path / "state", engine_factory=FakeEngine, **kwargs)
-
-
-def test_fake_engine_raises_events_from_another_thread(tmp_path: Path) -> None:
-    seen: list[tuple[str, bool]] = []
-    main = threading.get_ident()
-
-    def on_event(ev: Event) -> None:
-        seen.append((ev.kind, threading.get_ident() != main))
-
-    engine = FakeEngine(tmp_path, None, state_dir=tmp_path / "state", on_event=on_event)
-    engine.discover("episode_0001")
-    engine.assess("episode_0001", make_assessment("episode_0001"))
-    assert seen == [("discovered", True), ("assessed", True)]
-    assert engine.store.latest_assessment("episode_0001") is not None
-    engine.stop()
-
-
-def test_made_assessment_round_trips_through_json() -> None:
-    a = make_assessment("episode_0001")
-    assert Assessment.model_validate(a.model_dump(mode="json")) == a
-    assert [s.status["gripper_chatter"] for s in a.segments].count("exceed") == 2

@@ -9,9 +9,9 @@ from pathlib import Path
 
 from rich.console import Console
 from rich.text import Text
-from test_tui_fakes import make_app, make_assessment, settle
 from textual.app import App, ComposeResult
 from textual.widgets._footer import FooterKey
+from tui_fakes import make_app, make_assessment, settle
 
 from dqaf_tui.report import Assessment, Evidence
 from dqaf_tui.runtime import tui_runtime

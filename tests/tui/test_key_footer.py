@@ -13,9 +13,9 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from test_tui_fakes import make_app, make_assessment, settle
 from textual.widgets import Footer
 from textual.widgets._footer import FooterKey, FooterLabel
+from tui_fakes import make_app, make_assessment, settle
 
 from dqaf_tui.screens.episode import EpisodeScreen
 from dqaf_tui.screens.operator import OperatorScreen

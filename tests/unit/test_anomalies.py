@@ -1,10 +1,10 @@
 """Trace-derived semantic anomalies: hand-built traces with known answers, then the
-kinematic traces of the synthetic episodes of ``test_progress``."""
+kinematic traces of the synthetic episodes of ``synthetic_reaches``."""
 
 from __future__ import annotations
 
 import pytest
-from test_progress import backtracked, incomplete, reference, reference_task, stalled, warped
+from synthetic_reaches import backtracked, incomplete, reference, reference_task, stalled, warped
 
 from dqaf_tui.analysis.anomalies import AnomalyRules, trace_anomalies
 from dqaf_tui.analysis.backends import update_times

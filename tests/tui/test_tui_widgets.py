@@ -3,7 +3,7 @@ an app."""
 
 from __future__ import annotations
 
-from test_tui_fakes import make_assessment
+from tui_fakes import make_assessment
 
 from dqaf_tui.events import Alert, StateChanged
 from dqaf_tui.sources.frame_at import frame_at

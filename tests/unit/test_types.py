@@ -1,4 +1,5 @@
-"""The headless core type-checks: mypy passes on the files ``[tool.mypy]`` names.
+"""The package type-checks: mypy passes on the files ``[tool.mypy]`` names (the core,
+the command line and the TUI).
 
 It runs ``python -m mypy`` from the project root exactly as a developer does, so the
 configuration in ``pyproject.toml`` (files, strictness, the untyped third-party
@@ -14,11 +15,11 @@ from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 
 
 @pytest.mark.slow
-def test_mypy_passes_on_the_core() -> None:
+def test_mypy_passes_on_the_package() -> None:
     out = subprocess.run(
         [sys.executable, "-m", "mypy", "--cache-dir", str(ROOT / ".mypy_cache")],
         cwd=ROOT, capture_output=True, text=True, timeout=600, check=False)

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from test_tui_fakes import make_app, make_assessment, settle
+from tui_fakes import make_app, make_assessment, settle
 
 from dqaf_tui.keymap import parse_keymap
 from dqaf_tui.screens.dialogs import OperatorPrompt, RedoReasonPrompt

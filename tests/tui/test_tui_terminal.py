@@ -26,7 +26,7 @@ from pathlib import Path
 
 import pytest
 
-PROJECT = Path(__file__).resolve().parent.parent
+PROJECT = Path(__file__).resolve().parents[2]
 SAMPLES = PROJECT / "sample_episodes"
 SUMMARY = "13 episodes found and assessed: n/p to step, enter to open"
 TOAST_WORDS = ("episodes found", "is assessed", "opens it", "to step")

@@ -6,7 +6,7 @@ from __future__ import annotations
 import threading
 from pathlib import Path
 
-from test_tui_fakes import make_app, make_assessment, settle
+from tui_fakes import make_app, make_assessment, settle
 
 from dqaf_tui.events import LiveUpdate
 from dqaf_tui.screens.bridge import EngineBridge

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 
-from test_progress import backtracked, incomplete, reference, reference_task, stalled, warped
+from synthetic_reaches import backtracked, incomplete, reference, reference_task, stalled, warped
 
 from dqaf_tui.analysis.pipeline import Backends, assess, assess_many
 from dqaf_tui.analysis.progress import KinematicProgress

@@ -9,7 +9,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any, ClassVar
 
-from test_tui_fakes import FakeEngine, StubSession, make_assessment, settle
+from tui_fakes import FakeEngine, StubSession, make_assessment, settle
 
 from dqaf_tui.app import DqafApp
 from dqaf_tui.episode import EpisodeState
