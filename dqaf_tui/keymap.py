@@ -12,7 +12,10 @@ the ``[keys]`` table of the TOML config file in the user's config directory
 
 :func:`load_keymap` reads it; the app applies it with ``App.set_keymap``. Unknown ids and
 values that are not strings are reported back as problems (shown to the operator as a
-notification) instead of being ignored silently or stopping the program.
+notification) instead of being ignored silently or stopping the program. A remap
+that puts a key on a binding while another binding keeps it (``accept = "r"`` with
+Redo still on ``r``) is refused with a problem naming both: the key would silently
+stop doing what it did. Swapping keys (``accept = "r"`` and ``redo = "a"``) is fine.
 """
 
 from __future__ import annotations
@@ -102,7 +105,31 @@ def parse_keymap(table: object, source: str = "config") -> LoadedKeymap:
             out.problems.append(f"{source}: keys.{binding_id} must be a non-empty string")
         else:
             out.keys[binding_id] = ",".join(k.strip() for k in keys.split(",") if k.strip())
+    _refuse_conflicts(out, source)
     return out
+
+
+def _key_set(keys: str) -> set[str]:
+    return {k.strip() for k in keys.split(",") if k.strip()}
+
+
+def _refuse_conflicts(loaded: LoadedKeymap, source: str) -> None:
+    """Drop each remap that gives a binding a key another binding has in the resulting
+    keymap (defaults overridden by the remaps), with a problem naming both bindings.
+    One at a time, in file order: dropping a remap restores its default keys, which
+    may in turn collide with a later remap."""
+    while True:
+        final = {i: _key_set(loaded.keys.get(i, keys)) for i, keys in DEFAULT_KEYS.items()}
+        clash = next(((i, k, other) for i in loaded.keys for k in sorted(final[i])
+                      for other in DEFAULT_KEYS if other != i and k in final[other]), None)
+        if clash is None:
+            return
+        binding_id, key, other = clash
+        del loaded.keys[binding_id]
+        loaded.problems.append(
+            f"{source}: keys.{binding_id} = {key!r} refused: {key!r} is the key of "
+            f"{other}, which would lose it; {binding_id} keeps "
+            f"{DEFAULT_KEYS[binding_id]!r} (remap {other} too to swap them)")
 
 
 def load_keymap(path: Path | None = None) -> LoadedKeymap:

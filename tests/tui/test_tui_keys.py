@@ -147,3 +147,26 @@ async def test_command_palette_accepts_and_opens_latest(tmp_path: Path) -> None:
         await settle(pilot)
         decision = app.engine.store.current_decision("episode_0003")
         assert decision is not None and decision.action == "accept"
+
+
+def test_a_remap_onto_another_bindings_key_is_refused_naming_both() -> None:
+    loaded = parse_keymap({"accept": "r"})
+    assert "accept" not in loaded.keys, "Redo would silently lose r"
+    assert len(loaded.problems) == 1
+    assert "keys.accept" in loaded.problems[0] and "redo" in loaded.problems[0]
+    swapped = parse_keymap({"accept": "r", "redo": "a"})
+    assert swapped.keys == {"accept": "r", "redo": "a"} and not swapped.problems
+    several = parse_keymap({"next": "j,s", "undo": "U"})
+    assert several.keys == {"undo": "U"} and "sort" in several.problems[0]
+
+
+async def test_a_refused_remap_leaves_redo_on_its_key(tmp_path: Path) -> None:
+    config = tmp_path / "config.toml"
+    config.write_text('[keys]\naccept = "r"\n', encoding="utf-8")
+    app = make_app(tmp_path, auto_open=False, keys=load_keymap(config))
+    async with app.run_test(size=SIZE) as pilot:
+        await fill(app, pilot)
+        await pilot.press("a")
+        await settle(pilot)
+        decision = app.engine.store.current_decision("episode_0003")
+        assert decision is not None and decision.action == "accept"
