@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import argparse
 import sys
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from typing import NoReturn
 
 from dqaf_tui import __version__, runtime
@@ -23,27 +23,42 @@ class _Parser(argparse.ArgumentParser):
         raise SystemExit(2)
 
 
-def build_parser() -> argparse.ArgumentParser:
-    from dqaf_tui.commands import (
-        analyze,
-        calibrate,
-        doctor,
-        export,
-        simulate,
-        study,
-        validate,
-        watch,
-    )
+#: Every command: its name on the command line and the module of ``dqaf_tui.commands``
+#: that adds its parser (``add_parser``) and runs it, in the order ``--help`` lists them.
+#: ``study`` is the ``report`` command (Table I, learning curves): named apart from
+#: ``dqaf_tui.report``, the assessment's schema.
+COMMANDS: dict[str, str] = {"watch": "watch", "analyze": "analyze", "calibrate": "calibrate",
+                            "simulate": "simulate", "doctor": "doctor", "report": "study",
+                            "validate": "validate", "export": "export"}
+
+
+def build_parser(commands: Iterable[str] | None = None) -> argparse.ArgumentParser:
+    """The parser of the ``dqaf-tui`` command line with the parsers of ``commands``
+    (names of :data:`COMMANDS`; default: all of them).
+
+    Only the modules of ``commands`` are imported: a command line whose command is
+    known needs its own module, not every command's (their imports are most of the
+    start-up time), and ``--version`` needs none."""
+    import importlib
 
     parser = _Parser(prog="dqaf-tui", description="Episode quality assessment and feedback "
                      "for G1 teleoperation, at the station.")
     parser.add_argument("--version", action="version", version=f"dqaf-tui {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
-    # ``study`` is the ``report`` command (Table I, learning curves): named apart from
-    # ``dqaf_tui.report``, the assessment's schema
-    for module in (watch, analyze, calibrate, simulate, doctor, study, validate, export):
+    for name in COMMANDS if commands is None else commands:
+        module = importlib.import_module(f"dqaf_tui.commands.{COMMANDS[name]}")
         module.add_parser(sub)
     return parser
+
+
+def commands_needed(argv: Sequence[str]) -> list[str] | None:
+    """The commands whose parsers ``argv`` needs: its command when it starts with one,
+    none for ``--version`` alone first, else (help, a usage error) all (None)."""
+    if argv and argv[0] in COMMANDS:
+        return [argv[0]]
+    if argv and argv[0] == "--version":
+        return []
+    return None
 
 
 def program() -> NoReturn:
@@ -64,7 +79,8 @@ def main(argv: Sequence[str] | None = None, *, exiting: bool = False) -> int:
 
 
 def _run(argv: Sequence[str] | None) -> int:
-    parser = build_parser()
+    argv = list(sys.argv[1:] if argv is None else argv)
+    parser = build_parser(commands_needed(argv))
     args = parser.parse_args(argv)
     if not getattr(args, "run", None):
         parser.print_help(sys.stderr)

@@ -34,6 +34,7 @@ from dqaf_tui.sources.lerobot_meta import (
     EpisodeMeta,
     JointMapping,
     columns_for,
+    episode_rows,
     feature_names,
     map_joints,
     matrix,
@@ -46,6 +47,8 @@ from dqaf_tui.sources.video import VideoFrames, VideoProbeError, probe_video
 INFO_FILE = Path("meta") / "info.json"
 STATE_KEY = "observation.state"
 ACTION_KEY = "action"
+#: The columns an episode is read from (those present).
+_COLUMNS = (STATE_KEY, ACTION_KEY, "timestamp", "frame_index", "episode_index", "task_index")
 
 
 class LeRobotDataset:
@@ -87,6 +90,7 @@ class LeRobotDataset:
         self.video_keys = [k for k, v in self.features.items()
                            if isinstance(v, dict) and v.get("dtype") == "video"]
         self._table_cache: tuple[Path, Any] | None = None
+        self._mappings: dict[int, JointMapping] = {}
         try:
             self._task_names = read_tasks(self.root)
             self._episodes = (read_v3_episodes if self.is_v3 else read_v2_episodes)(
@@ -117,8 +121,9 @@ class LeRobotDataset:
         raise KeyError(f"no episode {index} in {self.root}")
 
     def _rows(self, meta: EpisodeMeta) -> Any:
-        """The pyarrow table of one episode's rows."""
-        import pyarrow.compute as pc
+        """The pyarrow table of one episode's rows: the columns read are those the
+        episode needs, through ``ParquetFile`` (``pq.read_table`` would load pyarrow's
+        dataset and compute modules, a tenth of a second, for one file)."""
         import pyarrow.parquet as pq
 
         path = meta.data_file
@@ -127,15 +132,13 @@ class LeRobotDataset:
         if self._table_cache is not None and self._table_cache[0] == path:
             table = self._table_cache[1]
         else:
-            names = set(pq.read_schema(path).names)
-            want = [STATE_KEY, ACTION_KEY, "timestamp", "frame_index", "episode_index",
-                    "task_index"]
-            table = pq.read_table(path, columns=[c for c in want if c in names])
+            with pq.ParquetFile(path) as pf:
+                names = set(pf.schema_arrow.names)
+                table = pf.read(columns=[c for c in _COLUMNS if c in names])
             if self.is_v3:
                 self._table_cache = (path, table)
-        if "episode_index" in table.column_names and (self.is_v3 or pc.any(
-                pc.not_equal(table["episode_index"], meta.index)).as_py()):
-            table = table.filter(pc.equal(table["episode_index"], meta.index))
+        if "episode_index" in table.column_names:
+            table = episode_rows(table, meta.index)
         return table
 
     def read(self, meta: EpisodeMeta) -> Episode:
@@ -192,11 +195,18 @@ class LeRobotDataset:
         return ep
 
     def _state_mapping(self, dim: int) -> JointMapping:
+        """The profile of a ``dim``-long state (``map_joints``), chosen once per length:
+        it depends on the dataset's names and robot type only."""
+        known = self._mappings.get(dim)
+        if known is not None:
+            return known
         names = feature_names(self.features.get(STATE_KEY))
         try:
-            return map_joints(names, dim, self.robot_hint, self.robot_type, STATE_KEY)
+            mapping = map_joints(names, dim, self.robot_hint, self.robot_type, STATE_KEY)
         except (ValueError, KeyError) as e:
             raise EpisodeReadError(self.root / INFO_FILE, str(e).strip("\"'")) from None
+        self._mappings[dim] = mapping
+        return mapping
 
     def _action_columns(self, mapping: JointMapping, dim: int, state_dim: int,
                         warnings: list[str]) -> np.ndarray:

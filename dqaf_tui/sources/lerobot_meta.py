@@ -26,6 +26,7 @@ column feeds it. The rules, in order:
 
 from __future__ import annotations
 
+import functools
 import json
 import re
 from collections.abc import Iterator, Sequence
@@ -74,11 +75,13 @@ def feature_names(feature: Any) -> list[str] | None:
     return None
 
 
+@functools.lru_cache(maxsize=4096)
 def normalize_joint_name(name: str) -> str:
     """A spelling-insensitive key: ``kLeftShoulderPitch`` == ``left_shoulder_pitch_joint``.
 
     Drops a leading ``k`` before a capital (Unitree's enum style), a ``_joint``
-    suffix, underscores, dashes and case.
+    suffix, underscores, dashes and case. Cached: a dataset repeats the same few
+    dozen names in every episode.
     """
     s = name.strip()
     if len(s) > 1 and s[0] == "k" and s[1].isupper():
@@ -235,7 +238,8 @@ def read_tasks(root: Path) -> dict[int, str]:
         return {}
     import pyarrow.parquet as pq
 
-    cols = pq.read_table(pq_path).to_pydict()
+    with pq.ParquetFile(pq_path) as pf:
+        cols = pf.read().to_pydict()
     text = next((c for c in ("task", "__index_level_0__") if c in cols), None) or next(
         (c for c, v in cols.items() if c != "task_index" and v and isinstance(v[0], str)), None)
     if text is None or "task_index" not in cols:
@@ -284,8 +288,9 @@ def read_v3_episodes(root: Path, info: dict[str, Any], video_keys: list[str],
                                                "to_timestamp")]
     out = []
     for f in files:
-        names = set(pq.read_schema(f).names)
-        cols = pq.read_table(f, columns=[c for c in wanted if c in names]).to_pylist()
+        with pq.ParquetFile(f) as pf:
+            names = set(pf.schema_arrow.names)
+            cols = pf.read(columns=[c for c in wanted if c in names]).to_pylist()
         for row in cols:
             data = _fmt(data_tpl, chunk_index=row.get("data/chunk_index") or 0,
                         file_index=row.get("data/file_index") or 0)
@@ -306,27 +311,85 @@ def read_v3_episodes(root: Path, info: dict[str, Any], video_keys: list[str],
     return sorted(out, key=lambda e: e.index)
 
 
+def episode_rows(table: Any, index: int) -> Any:
+    """The rows of ``table`` whose ``episode_index`` is ``index`` (all of them when
+    every row has it), in file order.
+
+    The usual cases take no pyarrow compute kernel (its module alone costs a tenth of a
+    second to load): every row the episode's, or the episode's rows one contiguous run
+    (a zero-copy slice). Other cases (nulls in the column, rows of the episode apart)
+    filter with ``pyarrow.compute``, which drops rows whose index is null."""
+    col = table["episode_index"]
+    if col.null_count == 0:
+        mask = col.to_numpy() == index
+        if mask.all():
+            return table
+        rows = np.flatnonzero(mask)
+        if len(rows) == 0:
+            return table.slice(0, 0)
+        if rows[-1] - rows[0] + 1 == len(rows):
+            return table.slice(int(rows[0]), len(rows))
+    import pyarrow.compute as pc
+
+    if not pc.any(pc.not_equal(col, index)).as_py():
+        return table
+    return table.filter(pc.equal(col, index))
+
+
 def matrix(col: Any, name: str) -> np.ndarray:
     """(N, D) float64 from a list / fixed-size-list / numeric column; null rows -> NaN.
-    ValueError for rows of different lengths or a non-numeric column."""
+    ValueError for rows of different lengths or a non-numeric column.
+
+    A list column without null rows is read from its offsets and values buffers (no
+    compute kernel: module docstring of :func:`episode_rows`); with null rows, through
+    ``pyarrow.compute``. Both give the same matrix."""
     import pyarrow as pa
-    import pyarrow.compute as pc
 
     arr = col.combine_chunks() if isinstance(col, pa.ChunkedArray) else col
     n, typ = len(arr), arr.type
     if pa.types.is_fixed_size_list(typ) or pa.types.is_list(typ) or \
             pa.types.is_large_list(typ):
-        valid = np.asarray(arr.is_valid().to_numpy(zero_copy_only=False), dtype=bool)
-        lengths = pc.list_value_length(arr).to_numpy(zero_copy_only=False)
-        dims = np.unique(np.asarray(lengths, dtype=np.float64)[valid])
-        if len(dims) > 1:
-            raise ValueError(f"column '{name}' has rows of different lengths "
-                             f"({', '.join(str(int(d)) for d in dims[:4])})")
-        d = int(dims[0]) if len(dims) else int(getattr(typ, "list_size", 0))
-        values = pc.list_flatten(arr).to_numpy(zero_copy_only=False).astype(np.float64)
-        out = np.full((n, d), np.nan)
-        out[valid] = values.reshape(int(valid.sum()), d)
-        return out
+        if arr.null_count == 0:
+            return _dense_lists(arr, n, name)
+        return _lists_with_nulls(arr, n, name)
     if pa.types.is_integer(typ) or pa.types.is_floating(typ) or pa.types.is_boolean(typ):
         return arr.to_numpy(zero_copy_only=False).astype(np.float64).reshape(n, 1)
     raise ValueError(f"column '{name}' has type {typ}, not a list of numbers")
+
+
+def _check_dims(dims: np.ndarray, name: str) -> None:
+    if len(dims) > 1:
+        raise ValueError(f"column '{name}' has rows of different lengths "
+                         f"({', '.join(str(int(d)) for d in dims[:4])})")
+
+
+def _dense_lists(arr: Any, n: int, name: str) -> np.ndarray:
+    """:func:`matrix` of a list array without null rows: row ``i`` holds the values
+    ``offsets[i]:offsets[i+1]`` (fixed size ``d``: ``(offset+i)*d`` on) of ``values``."""
+    import pyarrow as pa
+
+    if pa.types.is_fixed_size_list(arr.type):
+        d = int(arr.type.list_size)
+        values = arr.values.slice(arr.offset * d, n * d)
+    else:
+        offsets = arr.offsets.to_numpy()
+        dims = np.unique(np.diff(offsets).astype(np.float64))
+        _check_dims(dims, name)
+        d = int(dims[0]) if len(dims) else 0
+        values = arr.values.slice(int(offsets[0]), int(offsets[-1] - offsets[0]))
+    return values.to_numpy(zero_copy_only=False).astype(np.float64).reshape(n, d)
+
+
+def _lists_with_nulls(arr: Any, n: int, name: str) -> np.ndarray:
+    """:func:`matrix` of a list array with null rows (NaN rows)."""
+    import pyarrow.compute as pc
+
+    valid = np.asarray(arr.is_valid().to_numpy(zero_copy_only=False), dtype=bool)
+    lengths = pc.list_value_length(arr).to_numpy(zero_copy_only=False)
+    dims = np.unique(np.asarray(lengths, dtype=np.float64)[valid])
+    _check_dims(dims, name)
+    d = int(dims[0]) if len(dims) else int(getattr(arr.type, "list_size", 0))
+    values = pc.list_flatten(arr).to_numpy(zero_copy_only=False).astype(np.float64)
+    out = np.full((n, d), np.nan)
+    out[valid] = values.reshape(int(valid.sum()), d)
+    return out
