@@ -6,7 +6,10 @@ and segment level (``analysis.calibration``) and writes them into the task file'
 their physical floor because the experts' values said nothing. Fewer than 5 experts: a
 warning. Unless the task file already lists ``[reference].episodes``, the
 ``--references`` (3) most representative experts (``analysis.reference_choice``) are
-written there; the captioned ``[reference].episode`` stays the first.
+written there; the captioned ``[reference].episode`` stays the first. References the
+task file names that cannot be read (paths are relative to the task file, so a task
+file copied elsewhere loses them) are warned about: episodes judged with it would get
+no progress trace.
 ``--episodes SPEC`` takes only those episodes of each LeRobot dataset EXPERT_PATH, by
 ``episode_index`` (``0-5,9``, ``6-``; an index a dataset lacks, or a path that is not
 a dataset, is a usage error), e.g. to calibrate on some episodes and judge the rest.
@@ -64,6 +67,12 @@ def run(args: argparse.Namespace) -> int:
     if not args.task.is_file():
         raise UsageError(f"--task {args.task}: no such task file")
     task = load_task(args.task)
+    from dqaf_tui.commands.summary import reference_problems
+
+    for problem in reference_problems(args.task):
+        print(f"warning: reference {problem} cannot be read: episodes assessed with "
+              f"{args.task} get no progress trace (paths in [reference] are relative to "
+              "the task file)", file=sys.stderr)
     episodes, paths, names, failed = [], [], [], 0
     for path in args.paths:
         try:
