@@ -19,6 +19,10 @@ storing it the way the watcher does (``upsert_episode(..., state=ANALYZING)`` th
 - **In progress**: an episode the store marks ``recording``/``analyzing`` whose files
   changed in the last :data:`QUIET_SECONDS` is left to the watcher and not counted.
 - An episode that cannot be read is marked ``failed`` with its reason and left out.
+- **Who assesses**: :func:`plan` lists the episodes to assess; an :data:`Assessor`
+  (this process one by one, or the command's executor: forked workers, Ray tasks)
+  returns their results in order; :func:`store_results` stores each as it comes. The
+  store is written by the caller only.
 
 The commands' side (options, progress on stderr, the records) is
 :mod:`dqaf_tui.commands.collect`.
@@ -27,7 +31,7 @@ The commands' side (options, progress on stderr, the records) is
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -35,7 +39,8 @@ from typing import TYPE_CHECKING, Any
 from dqaf_tui.episode import EpisodeState, SourceFormat
 from dqaf_tui.errors import DqafError, UsageError
 from dqaf_tui.fingerprint import fingerprint
-from dqaf_tui.handles import FailedHandle, discover_all
+from dqaf_tui.handles import FailedHandle, Handle, discover_all
+from dqaf_tui.report import Assessment, ReadFailure
 from dqaf_tui.session import Session
 from dqaf_tui.sources.recorder_activity import last_change_wall
 from dqaf_tui.store import Store, episode_key
@@ -50,6 +55,9 @@ _BUSY_STATES = (EpisodeState.RECORDING, EpisodeState.ANALYZING)
 _THRESHOLD_FIELDS = ("source", "values", "spreads", "segment_values", "segment_spreads")
 
 Progress = Callable[[str], None]
+#: Assesses episodes for :func:`collect`: one result per handle, in their order (the
+#: command's executor, ``dqaf_tui.batch``; it writes nothing).
+Assessor = Callable[[Session, Sequence[Handle]], Iterator[Assessment | ReadFailure]]
 
 
 @dataclass
@@ -94,57 +102,132 @@ class _Keys:
         return rel
 
 
-def collect(root: Path, session: Session, store: Store, *, reassess: bool = False,
-            progress: Progress | None = None,
-            episodes: EpisodeSelection | None = None) -> Collected:
-    """Assess into ``store`` every episode under ``root`` (of ``episodes`` if given)
-    without a current assessment (see the module docstring). Raises DqafError when
-    ``root`` holds no episode, UsageError when ``episodes`` cannot be selected there."""
+@dataclass
+class _Pending:
+    """An episode to assess: its key, its handle, and the fingerprint it is read at."""
+
+    key: str
+    handle: EpisodeHandle
+    fp: str
+    task: Task
+
+
+@dataclass
+class Refresh:
+    """What :func:`plan` found: the episodes to assess (``handles``, in discovery
+    order, for an :data:`Assessor`) and the bookkeeping :func:`store_results` ends."""
+
+    order: list[str] = field(default_factory=list)
+    current: set[str] = field(default_factory=set)
+    pending: list[_Pending] = field(default_factory=list)
+    collected: Collected = field(default_factory=Collected)
+
+    @property
+    def handles(self) -> list[EpisodeHandle]:
+        return [p.handle for p in self.pending]
+
+
+def plan(root: Path, session: Session, store: Store, *, reassess: bool = False,
+         episodes: EpisodeSelection | None = None) -> Refresh:
+    """Which episodes under ``root`` (of ``episodes`` if given) lack a current
+    assessment (module docstring); those in progress and those that cannot be
+    fingerprinted are noted (the latter marked failed). Raises DqafError when ``root``
+    holds no episode, UsageError when ``episodes`` cannot be selected there."""
     root = Path(root).resolve()
     if not root.exists():
         raise UsageError(f"{root}: no such folder")
     keys = _Keys(root, store)
-    out = Collected()
+    out = Refresh()
     for handle in discover_all([root], session, episodes):
         if isinstance(handle, FailedHandle):
             raise handle.error
         key = keys(Path(handle.path), handle.format, handle.id)
+        out.order.append(key)
         try:
-            if _assess_if_needed(key, handle, session, store, reassess, out, progress):
-                out.keys.append(key)
+            _classify(key, handle, session, store, reassess, out)
         except (DqafError, OSError) as e:
             message = str(e)
-            out.failures.append((key, message))
+            out.collected.failures.append((key, message))
             _mark_failed(store, key, handle, message)
     return out
 
 
-def _assess_if_needed(key: str, handle: EpisodeHandle, session: Session, store: Store,
-                      reassess: bool, out: Collected, progress: Progress | None) -> bool:
-    """True when ``key`` ends with a current assessment."""
-    from dqaf_tui.analysis.pipeline import assess
-
+def _classify(key: str, handle: EpisodeHandle, session: Session, store: Store,
+              reassess: bool, out: Refresh) -> None:
+    """Note ``key`` as in progress, current, or to assess."""
     path = Path(handle.path)
     row = store.episode(key)
     if row is not None and row.state in _BUSY_STATES and path.is_dir() \
             and time.time() - last_change_wall(path) < QUIET_SECONDS:
-        out.in_progress.append(key)
-        return False
+        out.collected.in_progress.append(key)
+        return
     fp = fingerprint(path)
-    task, source = session.task_for(path)
+    task, _ = session.task_for(path)
     latest = store.latest_assessment(key)
     if not reassess and latest is not None and not store.needs_analysis(key, fp) \
             and not _thresholds_changed(latest.report, task):
-        return True
-    if progress is not None:
-        progress(key)
-    episode = handle.load()
-    report = assess(episode, task, session.backends_for(task), session.context(source))
-    store.upsert_episode(key, path, fp, episode.source_format.value, task=task.name,
-                         operator=session.operator, state=EpisodeState.ANALYZING)
-    store.add_assessment(key, report.model_dump(mode="json"), fp)
-    out.assessed.append(key)
-    return True
+        out.current.add(key)
+        return
+    out.pending.append(_Pending(key, handle, fp, task))
+
+
+def one_by_one(session: Session, handles: Sequence[Handle]
+               ) -> Iterator[Assessment | ReadFailure]:
+    """The default :data:`Assessor`: each episode read and assessed in this process, in
+    order; one that cannot be gives a failure naming it."""
+    from dqaf_tui.analysis.pipeline import assess
+
+    for handle in handles:
+        try:
+            task, source = session.task_for(handle.path)
+            yield assess(handle.load(), task, session.backends_for(task),
+                         session.context(source))
+        except (DqafError, OSError) as e:
+            yield ReadFailure(episode={"id": handle.id, "path": str(handle.path)},
+                              error=str(e))
+
+
+def store_results(refresh: Refresh, results: Iterable[Assessment | ReadFailure],
+                  session: Session, store: Store, progress: Progress | None = None
+                  ) -> Collected:
+    """Store each pending episode's result as it comes (``results``: one per
+    ``refresh.handles``, in their order): its assessment, or its failure (marked
+    failed). The store is written here, by the caller, never by whoever assessed."""
+    out = refresh.collected
+    done = set(refresh.current)
+    count = 0
+    for pending, result in zip(refresh.pending, results, strict=False):
+        count += 1
+        key, handle = pending.key, pending.handle
+        if progress is not None:
+            progress(key)
+        if isinstance(result, ReadFailure):
+            out.failures.append((key, result.error))
+            _mark_failed(store, key, handle, result.error)
+            continue
+        store.upsert_episode(key, handle.path, pending.fp, result.episode.format,
+                             task=pending.task.name, operator=session.operator,
+                             state=EpisodeState.ANALYZING)
+        store.add_assessment(key, result.model_dump(mode="json"), pending.fp)
+        out.assessed.append(key)
+        done.add(key)
+    if count != len(refresh.pending):
+        raise DqafError(f"{len(refresh.pending)} episodes to assess, {count} results")
+    out.keys = [k for k in refresh.order if k in done]
+    return out
+
+
+def collect(root: Path, session: Session, store: Store, *, reassess: bool = False,
+            progress: Progress | None = None,
+            episodes: EpisodeSelection | None = None,
+            assessor: Assessor | None = None) -> Collected:
+    """Assess into ``store`` every episode under ``root`` (of ``episodes`` if given)
+    without a current assessment (see the module docstring): :func:`plan`, then
+    ``assessor`` (default :func:`one_by_one`; a command passes its executor's), then
+    :func:`store_results`. Raises as :func:`plan` does."""
+    refresh = plan(root, session, store, reassess=reassess, episodes=episodes)
+    results = (assessor or one_by_one)(session, refresh.handles)
+    return store_results(refresh, results, session, store, progress)
 
 
 def _mark_failed(store: Store, key: str, handle: EpisodeHandle, message: str) -> None:

@@ -4,7 +4,8 @@
   order; an episode that cannot be read or assessed prints a line with ``"error"``.
 - Without ``--json``: a table (episode, duration, score, verdict, errors, worst
   evidence). Progress and warnings go to stderr (a progress bar on a terminal).
-- ``--out DIR``: also writes ``<episode-id>.json`` per episode.
+- ``--out DIR``: also writes ``<episode-id>.json`` per episode, each whole or not at
+  all (written under a hidden temporary name in DIR, then renamed).
 - ``--episodes SPEC``: only these episodes of each LeRobot dataset PATH, by
   ``episode_index`` (``0-5,9``, ``6-``; ``dqaf_tui.sources.selection``); an index a
   dataset lacks, or a PATH that is not a dataset, is a usage error (exit status 2).
@@ -14,9 +15,13 @@
   when a model server is used. Reading an xr_teleoperate episode is mostly JSON
   parsing, so a folder of many episodes is CPU-bound. The output is the same in any
   case, in input order.
+- ``--executor ray [--ray-address ADDR]``: the chunks run as Ray tasks on the cluster
+  at ADDR, else on a local Ray (``--jobs``: its CPUs); the same reports, in input
+  order; needs the optional extra (``pip install -e '.[ray]'``). ``dqaf_tui.batch``.
 - Episodes are taken in chunks of up to ``CHUNK``: read, then the episodes of one task
   assessed together (``assess_many``: the kinematic progress of all of them in one
   alignment pass), which gives the same reports as one at a time, faster.
+- SIGTERM stops it as Ctrl-C does: workers stopped, no torn file; exit status 130.
 - Exit status: 0 when every episode was assessed, 1 when one or more could not be.
 """
 
@@ -29,11 +34,14 @@ from pathlib import Path
 import orjson
 
 from dqaf_tui import runtime
-from dqaf_tui.batch import assess_handles
 from dqaf_tui.commands.common import (
     add_assessing_options,
     add_episodes_option,
+    add_executor_option,
+    executor_of,
     session_from_args,
+    sigterm_as_interrupt,
+    write_atomic,
 )
 from dqaf_tui.handles import discover_all
 from dqaf_tui.report import Assessment, ReadFailure
@@ -48,9 +56,10 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
     p.add_argument("--out", type=Path, metavar="DIR", help="write <episode-id>.json files here")
     p.add_argument("--jobs", type=_jobs, default=0, metavar="N",
                    help="worker processes with --no-vlm (default: one per CPU for 8+ "
-                        "episodes, else 1)")
+                        "episodes, else 1); with --executor ray: a local Ray's CPUs")
     add_assessing_options(p)
     add_episodes_option(p)
+    add_executor_option(p)
     p.set_defaults(run=run)
 
 
@@ -65,9 +74,15 @@ def _jobs(text: str) -> int:
 
 
 def run(args: argparse.Namespace) -> int:
+    with sigterm_as_interrupt():
+        return _run(args)
+
+
+def _run(args: argparse.Namespace) -> int:
     from dqaf_tui.commands.progress import ProgressReporter
     from dqaf_tui.commands.summary import print_summary
 
+    executor = executor_of(args)
     if args.out is not None:
         args.out.mkdir(parents=True, exist_ok=True)
     results: list[Assessment | ReadFailure] = []
@@ -80,7 +95,7 @@ def run(args: argparse.Namespace) -> int:
     # workers copy it (their copy-on-write pages stay shared).
     runtime.freeze_heap()
     # before the progress line: the workers fork without it
-    assessed = assess_handles(session, handles, args.jobs)
+    assessed = executor.assess(session, handles)
     with ProgressReporter(enabled=sys.stderr.isatty()) as progress:
         for res in assessed:
             results.append(res)
@@ -96,8 +111,9 @@ def run(args: argparse.Namespace) -> int:
             if args.out is not None:
                 name = ident if ident not in written else f"{ident}-{len(written)}"
                 written.add(name)
-                (args.out / f"{name}.json").write_bytes(
-                    orjson.dumps(res.model_dump(mode="json"), option=orjson.OPT_INDENT_2))
+                write_atomic(args.out / f"{name}.json",
+                             orjson.dumps(res.model_dump(mode="json"),
+                                          option=orjson.OPT_INDENT_2))
     for note in session.notes:
         print(f"warning: {note}", file=sys.stderr)
     if not args.json:

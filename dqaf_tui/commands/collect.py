@@ -1,9 +1,13 @@
 """The commands that read a folder's store (``report``, ``validate``, ``export``): their
 shared options, and the catch-up before they read it.
 
-:func:`collect_records` maps the options to :func:`dqaf_tui.analytics.collect.collect`
-(which assesses whatever is missing or outdated into the store), shows its progress
-and warnings on stderr, and returns the records of the episodes found.
+:func:`collect_records` maps the options to ``dqaf_tui.analytics.collect`` (which
+assesses whatever is missing or outdated into the store: :func:`plan`, the command's
+executor, :func:`store_results`), shows its progress and warnings on stderr, and
+returns the records of the episodes found. The executor is ``--executor`` (and
+``--ray-address``) where the command has :func:`~dqaf_tui.commands.common.
+add_executor_option`'s options, else the local one; SIGTERM stops the refresh as
+Ctrl-C does.
 """
 
 from __future__ import annotations
@@ -13,12 +17,14 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from dqaf_tui.analytics.collect import Collected, collect
+from dqaf_tui.analytics.collect import Collected, plan, store_results
 from dqaf_tui.commands.common import (
     add_episodes_option,
     add_model_options,
     checked_task_file,
+    executor_of,
     model_options,
+    sigterm_as_interrupt,
 )
 from dqaf_tui.commands.progress import ProgressReporter
 from dqaf_tui.errors import UsageError
@@ -70,15 +76,23 @@ def collect_records(args: argparse.Namespace, task_file: Path | None = None,
         raise UsageError(f"{root}: no such folder")
     if not root.is_dir() and args.state_dir is None:
         raise UsageError(f"{root}: not a folder (name a state folder with --state-dir)")
+    executor = executor_of(args)
     session = session_for(args, task_file)
-    with Store.open(state_dir_of(args.dir, args.state_dir)) as store, \
-            ProgressReporter(enabled=sys.stderr.isatty()) as progress:
-        collected = collect(args.dir, session, store, reassess=args.reassess,
-                            progress=progress.advance,
-                            episodes=getattr(args, "episodes", None))
-        for key, message in collected.failures:
-            progress.warn(f"{key}: {message}")
-        for key in collected.in_progress:
-            progress.warn(f"{key}: still being recorded or analysed: left out")
+    with sigterm_as_interrupt(), Store.open(state_dir_of(args.dir, args.state_dir)) as store:
+        refresh = plan(args.dir, session, store, reassess=args.reassess,
+                       episodes=getattr(args, "episodes", None))
+        # before the progress line: forked workers start without it
+        results = executor.assess(session, refresh.handles) if refresh.pending else iter(())
+        with ProgressReporter(enabled=sys.stderr.isatty()) as progress:
+            collected = store_results(refresh, results, session, store, progress.advance)
+            _warn(progress, collected)
         records = load_records(store, collected.keys)
     return collected, records
+
+
+def _warn(progress: ProgressReporter, collected: Collected) -> None:
+    """The failures and the episodes left out, as warnings."""
+    for key, message in collected.failures:
+        progress.warn(f"{key}: {message}")
+    for key in collected.in_progress:
+        progress.warn(f"{key}: still being recorded or analysed: left out")

@@ -3,11 +3,22 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
+import os
+import signal
+import threading
+from collections.abc import Iterator
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from dqaf_tui.errors import TaskFileError, UsageError
 from dqaf_tui.session import ModelOptions, Session
 from dqaf_tui.sources.selection import EpisodeSelection, parse_selection
+
+if TYPE_CHECKING:
+    from types import FrameType
+
+    from dqaf_tui.batch import Executor, ExecutorKind
 
 EPISODES_HELP = ("episodes of a LeRobot dataset by episode_index: N, A-B (inclusive), A- "
                  "(to the last), comma-separated, e.g. 0-5,9; an index the dataset lacks "
@@ -80,3 +91,68 @@ def session_from_args(args: argparse.Namespace, *, valid_task: bool = False) -> 
     return Session(task_file=checked_task_file(getattr(args, "task", None), valid=valid_task),
                    models=model_options(args), operator=getattr(args, "operator", None))
 
+
+
+EXECUTOR_HELP = ("where the per-episode work runs: local (this process, or forked workers; "
+                 "the default) or ray (Ray tasks on --ray-address, else on a local Ray; "
+                 "needs pip install -e '.[ray]')")
+
+
+def add_executor_option(p: argparse.ArgumentParser) -> None:
+    """``--executor {local,ray}`` and ``--ray-address ADDR`` (``dqaf_tui.batch``);
+    :func:`executor_of` maps them (and ``--jobs``, where the command has it)."""
+    from dqaf_tui.batch import EXECUTORS
+
+    p.add_argument("--executor", choices=EXECUTORS, default="local", help=EXECUTOR_HELP)
+    p.add_argument("--ray-address", metavar="ADDR",
+                   help="with --executor ray: the cluster's head HOST:PORT, 'auto' "
+                        "($RAY_ADDRESS or the cluster started on this machine) or "
+                        "ray://HOST:PORT (Ray Client); default: a new local Ray")
+
+
+def executor_of(args: argparse.Namespace) -> Executor:
+    """The executor :func:`add_executor_option`'s options name (local without them);
+    ``--ray-address`` without ``--executor ray`` is a usage error."""
+    from dqaf_tui.batch import Executor
+
+    kind: ExecutorKind = "ray" if getattr(args, "executor", None) == "ray" else "local"
+    address = getattr(args, "ray_address", None)
+    if address is not None and kind != "ray":
+        raise UsageError("--ray-address needs --executor ray")
+    return Executor(kind=kind, jobs=getattr(args, "jobs", 0) or 0, ray_address=address)
+
+
+def _interrupt(signum: int, frame: FrameType | None) -> None:
+    raise KeyboardInterrupt
+
+
+@contextlib.contextmanager
+def sigterm_as_interrupt() -> Iterator[None]:
+    """Inside the block, SIGTERM stops the command as Ctrl-C does (``KeyboardInterrupt``:
+    workers stopped, files closed, exit status 130); the previous handler after. Only
+    the main thread can set handlers: elsewhere the block changes nothing."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGTERM, _interrupt)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def write_atomic(path: Path, data: bytes) -> None:
+    """Write ``data`` to ``path`` whole or not at all: into ``.<name>.<pid>.tmp`` in the
+    same folder (created with the usual permissions, 0o666 less the umask), then renamed
+    over ``path`` (``os.replace``: atomic within a filesystem). A process killed
+    meanwhile leaves at most that hidden temporary file, never a torn ``path``."""
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o666)
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            tmp.unlink()
+        raise

@@ -29,6 +29,7 @@ from dqaf_tui.analytics.curves import LABELS, METRICS, WINDOW, Series, by_operat
 from dqaf_tui.analytics.records import is_expert
 from dqaf_tui.analytics.table import GroupRow
 from dqaf_tui.commands.collect import add_store_options, collect_records, task_file_of
+from dqaf_tui.commands.common import add_executor_option
 from dqaf_tui.commands.state_log import logged
 
 BARS = "▁▂▃▄▅▆▇█"
@@ -55,6 +56,7 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
     p.add_argument("--include-experts", action="store_true",
                    help="count episodes under experts/ folders too")
     add_store_options(p)
+    add_executor_option(p)
     p.set_defaults(run=run)
 
 

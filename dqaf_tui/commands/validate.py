@@ -23,6 +23,7 @@ from typing import Any
 
 from dqaf_tui.analytics.validation import FLAGS
 from dqaf_tui.commands.collect import add_store_options, collect_records, task_file_of
+from dqaf_tui.commands.common import add_executor_option
 from dqaf_tui.commands.state_log import logged
 from dqaf_tui.errors import DqafError
 
@@ -37,6 +38,7 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
                    help="what flags an episode as bad: verdict fail (default) or any major error")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
     add_store_options(p)
+    add_executor_option(p)
     p.set_defaults(run=run)
 
 
