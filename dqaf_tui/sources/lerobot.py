@@ -16,6 +16,10 @@ Contract:
   becomes a lazy ``VideoFrames``. A missing video gives the warning "video <key> missing
   for episode <i>: telemetry only" and no frame source; an undecodable one a warning too.
 - Every failure to read an episode raises :class:`EpisodeReadError` naming the file.
+- The ``data_path`` and ``video_path`` templates of ``meta/info.json`` are checked when
+  the dataset is opened (``lerobot_meta.check_template``: the documented fields, small
+  integer formats, paths inside the dataset folder); one the reader refuses makes the
+  dataset unreadable, with a one-line error naming ``meta/info.json``.
 """
 
 from __future__ import annotations
@@ -33,6 +37,7 @@ from dqaf_tui.errors import EpisodeReadError
 from dqaf_tui.sources.lerobot_meta import (
     EpisodeMeta,
     JointMapping,
+    TemplateError,
     columns_for,
     episode_rows,
     feature_names,
@@ -97,6 +102,8 @@ class LeRobotDataset:
                 self.root, info, self.video_keys)
         except EpisodeReadError:
             raise
+        except TemplateError as e:
+            raise EpisodeReadError(info_path, str(e)) from None
         except (OSError, ValueError, KeyError, TypeError) as e:
             raise EpisodeReadError(self.root / "meta", f"episode list unreadable ({e})") \
                 from None

@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import functools
 import json
+import os
 import re
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
@@ -50,6 +51,10 @@ _V21_DATA = "data/chunk-{episode_chunk:03d}/episode_{episode_index:06d}.parquet"
 _V21_VIDEO = "videos/chunk-{episode_chunk:03d}/{video_key}/episode_{episode_index:06d}.mp4"
 _V30_DATA = "data/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet"
 _V30_VIDEO = "videos/{video_key}/chunk-{chunk_index:03d}/file-{file_index:03d}.mp4"
+#: The fields the reader fills in a v2.1 / v3.0 ``data_path`` (``video_path``: and
+#: ``video_key``).
+_V21_FIELDS = frozenset({"episode_chunk", "episode_index"})
+_V30_FIELDS = frozenset({"chunk_index", "file_index"})
 
 #: G1 profiles tried by name, most joints first (Inspire and BrainCo names differ).
 _G1_ORDER = ("g1_dex3", "g1_inspire", "g1_brainco", "g1_dex1", "g1_nohand")
@@ -209,11 +214,87 @@ class EpisodeMeta:
     videos: dict[str, tuple[Path, float, float | None]] = field(default_factory=dict)
 
 
-def _fmt(template: str, **values: Any) -> str:
+# --- path templates ------------------------------------------------------------------
+
+#: The fields a ``data_path`` / ``video_path`` template may name (LeRobot v2.1:
+#: ``episode_chunk``, ``episode_index``; v3.0: ``chunk_index``, ``file_index``; both:
+#: ``video_key`` in ``video_path``).
+TEMPLATE_FIELDS = frozenset({"episode_chunk", "episode_index", "video_key", "chunk_index",
+                             "file_index"})
+#: Widest integer format a template may ask for (``{episode_index:06d}`` is 6).
+MAX_TEMPLATE_WIDTH = 20
+_INT_FORMAT = re.compile(r"0?([1-9][0-9]?)?d")
+
+
+class TemplateError(ValueError):
+    """A path template of ``meta/info.json`` this reader refuses; the message says why."""
+
+
+def _shown(text: str) -> str:
+    return repr(text if len(text) <= 60 else text[:57] + "...")
+
+
+def check_template(template: object, key: str, fields: frozenset[str]) -> str:
+    """``template`` (the ``key`` of ``meta/info.json``) when this reader fills it, else
+    :class:`TemplateError`.
+
+    Accepted: a string without NUL whose replacement fields are each one of ``fields``
+    (those the reader supplies for this template, a subset of :data:`TEMPLATE_FIELDS`)
+    by plain name, no conversion (``!r``), attribute or index (``.x``, ``[0]``); an
+    integer field's format empty or ``[0][width]d`` with ``width <= 20`` (``03d``,
+    ``06d``), ``video_key``'s empty; and filled, a relative path that stays inside the
+    dataset folder (:func:`fill`). So a template can neither open a file outside the
+    dataset, nor reach into Python objects, nor ask for a gigantic string."""
+    import string
+
+    if not isinstance(template, str):
+        raise TemplateError(f"{key} is not a string")
+    if "\x00" in template:
+        raise TemplateError(f"{key} {_shown(template)} holds a NUL character")
     try:
-        return template.format(**values)
+        parts = list(string.Formatter().parse(template))
+    except ValueError as e:
+        raise TemplateError(f"{key} {_shown(template)} is not a path template ({e})") \
+            from None
+    for _, name, spec, conversion in parts:
+        if name is None:
+            continue
+        if name not in fields:
+            allowed = ", ".join(sorted(fields))
+            raise TemplateError(f"{key} {_shown(template)} names {_shown(name)}: a field "
+                                f"of it must be one of {allowed}")
+        if conversion is not None:
+            raise TemplateError(f"{key} {_shown(template)} converts field {name!r} "
+                                f"(!{conversion}): only plain fields are allowed")
+        if name == "video_key":
+            if spec:
+                raise TemplateError(f"{key} {_shown(template)} formats video_key "
+                                    f"({_shown(spec)}): it takes no format")
+            continue
+        m = _INT_FORMAT.fullmatch(spec) if spec else None
+        if spec and (m is None or int(m.group(1) or 0) > MAX_TEMPLATE_WIDTH):
+            raise TemplateError(f"{key} {_shown(template)} formats {name} as {_shown(spec)}: "
+                                f"only integer formats such as 03d or 06d (width at most "
+                                f"{MAX_TEMPLATE_WIDTH}) are allowed")
+    sample = {f: ("video_key" if f == "video_key" else 0) for f in fields}
+    fill(template, key, **sample)
+    return template
+
+
+def fill(template: str, key: str, **values: Any) -> str:
+    """``template`` (checked by :func:`check_template`) filled with ``values``: a path
+    relative to the dataset folder. :class:`TemplateError` when the filled path is
+    absolute or leaves the folder (``..``), e.g. through a ``video_key`` holding
+    ``../``."""
+    try:
+        path = template.format(**values)
     except (KeyError, IndexError, ValueError) as e:
-        raise ValueError(f"path template {template!r} cannot be filled ({e})") from None
+        raise TemplateError(f"{key} {_shown(template)} cannot be filled ({e})") from None
+    norm = os.path.normpath(path)
+    if os.path.isabs(path) or norm == ".." or norm.startswith(".." + os.sep) or norm == ".":
+        raise TemplateError(f"{key} {_shown(template)} gives {_shown(path)}, which is not a "
+                            f"path inside the dataset folder")
+    return path
 
 
 def _jsonl(path: Path) -> Iterator[dict[str, Any]]:
@@ -250,8 +331,9 @@ def read_tasks(root: Path) -> dict[int, str]:
 def read_v2_episodes(root: Path, info: dict[str, Any], video_keys: list[str],
                      ) -> list[EpisodeMeta]:
     """v2.x: ``meta/episodes.jsonl`` (or, without it, the episode files present)."""
-    data_tpl = str(info.get("data_path") or _V21_DATA)
-    video_tpl = str(info.get("video_path") or _V21_VIDEO)
+    data_tpl = check_template(info.get("data_path") or _V21_DATA, "data_path", _V21_FIELDS)
+    video_tpl = check_template(info.get("video_path") or _V21_VIDEO, "video_path",
+                               _V21_FIELDS | {"video_key"})
     chunks = int(info.get("chunks_size") or 1000)
     jl = root / "meta" / "episodes.jsonl"
     if jl.is_file():
@@ -267,8 +349,10 @@ def read_v2_episodes(root: Path, info: dict[str, Any], video_keys: list[str],
         tasks = [t for t in r.get("tasks") or [] if isinstance(t, str)]
         length = r.get("length") if isinstance(r.get("length"), int) else None
         videos: dict[str, tuple[Path, float, float | None]] = {
-            k: (root / _fmt(video_tpl, video_key=k, **keys), 0.0, None) for k in video_keys}
-        out.append(EpisodeMeta(i, length, tasks, root / _fmt(data_tpl, **keys), videos))
+            k: (root / fill(video_tpl, "video_path", video_key=k, **keys), 0.0, None)
+            for k in video_keys}
+        out.append(EpisodeMeta(i, length, tasks, root / fill(data_tpl, "data_path", **keys),
+                               videos))
     return out
 
 
@@ -280,8 +364,9 @@ def read_v3_episodes(root: Path, info: dict[str, Any], video_keys: list[str],
     files = sorted((root / "meta" / "episodes").glob("*/*.parquet"))
     if not files:
         raise FileNotFoundError("meta/episodes holds no episode list")
-    data_tpl = str(info.get("data_path") or _V30_DATA)
-    video_tpl = str(info.get("video_path") or _V30_VIDEO)
+    data_tpl = check_template(info.get("data_path") or _V30_DATA, "data_path", _V30_FIELDS)
+    video_tpl = check_template(info.get("video_path") or _V30_VIDEO, "video_path",
+                               _V30_FIELDS | {"video_key"})
     wanted = ["episode_index", "tasks", "length", "data/chunk_index", "data/file_index"]
     for k in video_keys:
         wanted += [f"videos/{k}/{c}" for c in ("chunk_index", "file_index", "from_timestamp",
@@ -292,7 +377,7 @@ def read_v3_episodes(root: Path, info: dict[str, Any], video_keys: list[str],
             names = set(pf.schema_arrow.names)
             cols = pf.read(columns=[c for c in wanted if c in names]).to_pylist()
         for row in cols:
-            data = _fmt(data_tpl, chunk_index=row.get("data/chunk_index") or 0,
+            data = fill(data_tpl, "data_path", chunk_index=row.get("data/chunk_index") or 0,
                         file_index=row.get("data/file_index") or 0)
             videos: dict[str, tuple[Path, float, float | None]] = {}
             for k in video_keys:
@@ -300,7 +385,8 @@ def read_v3_episodes(root: Path, info: dict[str, Any], video_keys: list[str],
                 if c is None or fi is None:
                     continue
                 to = row.get(f"videos/{k}/to_timestamp")
-                videos[k] = (root / _fmt(video_tpl, video_key=k, chunk_index=c, file_index=fi),
+                videos[k] = (root / fill(video_tpl, "video_path", video_key=k, chunk_index=c,
+                                         file_index=fi),
                              float(row.get(f"videos/{k}/from_timestamp") or 0.0),
                              None if to is None else float(to))
             length = row.get("length")
