@@ -48,17 +48,30 @@ class Filter:
     experts: bool = True
 
     def keeps(self, r: EpisodeRecord) -> bool:
-        if self.accepted and (r.decision is None or r.decision.action != DecisionAction.ACCEPT):
-            return False
+        return self.why_not(r) is None
+
+    def why_not(self, r: EpisodeRecord) -> str | None:
+        """Why the filter leaves ``r`` out, in words (the first condition that fails),
+        or None when it keeps it."""
+        d = r.decision
+        if self.accepted and (d is None or d.action != DecisionAction.ACCEPT):
+            return ("no decision (--accepted keeps accepted episodes)" if d is None else
+                    f"decision is {d.action.value} (--accepted keeps accepted episodes)")
         if self.min_score is not None and (r.score is None or r.score < self.min_score):
-            return False
+            return f"score {_shown(r.score)} below --min-score {self.min_score:g}"
         if self.verdict is not None and r.verdict != self.verdict:
-            return False
+            return f"verdict {r.verdict} (--verdict {self.verdict})"
         if self.task is not None and r.recorded_task != self.task:
-            return False
+            return f"task {r.recorded_task} (--task {self.task})"
         if self.operator is not None and r.recorded_operator != self.operator:
-            return False
-        return self.experts or not r.expert
+            return f"operator {r.recorded_operator} (--operator {self.operator})"
+        if not self.experts and r.expert:
+            return "expert episode (--exclude-experts)"
+        return None
+
+
+def _shown(score: float | None) -> str:
+    return "none" if score is None else f"{score:g}"
 
 
 def _float(value: float | None) -> float | None:

@@ -1,0 +1,113 @@
+"""Load an export with LeRobot's own loader and read every frame, video frames included.
+
+Run it with the Python of a separate environment that has ``lerobot`` (it pulls torch,
+so it is not a dependency of dqaf-tui), e.g.::
+
+    python3 -m venv /work/lerobot-venv
+    /work/lerobot-venv/bin/pip install torch==2.13.0 && /work/lerobot-venv/bin/pip install lerobot
+    /work/lerobot-venv/bin/python bench/check_lerobot_load.py OUT [OUT ...]
+
+A v3.0 export is loaded as it is with ``LeRobotDataset(repo_id, root=OUT)``. lerobot 0.4
+loads v3.0 only (it refuses v2.1 with BackwardCompatibilityError); a v2.1 export is
+therefore converted first with lerobot's own ``convert_dataset_v21_to_v30`` (which reads
+the v2.1 layout: ``episodes.jsonl``, ``episodes_stats.jsonl``, ``tasks.jsonl``, one file
+per episode) in a temporary copy, then loaded the same way.
+
+For every frame it checks: all features present, ``observation.state`` / ``action`` of
+the declared shape, each camera a (3, H, W) float image in [0, 1], ``timestamp ==
+frame_index / fps``, ``index`` running 0..N-1, a task text; per episode, the frames
+match ``length`` and the episode's ``dqaf/...`` columns are readable. Prints one line per
+dataset and exits 1 on the first failure.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+
+def _convert_v21(root: Path, work: Path) -> Path:
+    from lerobot.datasets.v30.convert_dataset_v21_to_v30 import convert_dataset
+
+    repo = "local/export"
+    copy = work / repo
+    shutil.copytree(root, copy)
+    convert_dataset(repo_id=repo, root=str(work), push_to_hub=False, force_conversion=True)
+    return copy
+
+
+def _backend() -> str:
+    try:
+        from torchcodec.decoders import VideoDecoder  # noqa: F401
+    except Exception:  # torchcodec wheels need the system's FFmpeg libraries
+        return "pyav"
+    return "torchcodec"
+
+
+def check(root: Path) -> str:
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    info = json.loads((root / "meta" / "info.json").read_text())
+    version = info["codebase_version"]
+    with tempfile.TemporaryDirectory() as tmp:
+        loaded_root = _convert_v21(root, Path(tmp)) if version == "v2.1" else root
+        backend = _backend()
+        t0 = time.perf_counter()
+        ds = LeRobotDataset("local/export", root=loaded_root, video_backend=backend)
+        feats = ds.meta.features
+        fps = ds.meta.fps
+        cams = ds.meta.video_keys
+        n = len(ds)
+        assert n == info["total_frames"], (n, info["total_frames"])
+        assert ds.meta.total_episodes == info["total_episodes"]
+        lengths: dict[int, int] = {}
+        for i in range(n):
+            item = ds[i]
+            for key in ("observation.state", "action"):
+                assert tuple(item[key].shape) == tuple(feats[key]["shape"]), (key, item[key].shape)
+            for cam in cams:
+                img = item[cam]
+                h, w, _ = feats[cam]["shape"]
+                assert tuple(img.shape) == (3, h, w), (cam, img.shape)
+                assert float(img.min()) >= 0.0 and float(img.max()) <= 1.0
+            fi = int(item["frame_index"])
+            assert abs(float(item["timestamp"]) - fi / fps) < 1e-4, (i, item["timestamp"], fi)
+            assert int(item["index"]) == i
+            assert isinstance(item["task"], str) and item["task"]
+            ep = int(item["episode_index"])
+            lengths[ep] = lengths.get(ep, 0) + 1
+        eps = ds.meta.episodes
+        for k in range(ds.meta.total_episodes):
+            row = eps[k]
+            assert row["length"] == lengths.get(k), (k, row["length"], lengths.get(k))
+            extra = {c: row[c] for c in row if str(c).startswith("dqaf/")}
+            if version == "v3.0":
+                assert "dqaf/score" in extra and "dqaf/decision" in extra, sorted(row)
+        dt = time.perf_counter() - t0
+    return (f"{root}: {version} loaded by lerobot as v3.0 ({backend} video): "
+            f"{ds.meta.total_episodes} episodes, {n} frames, {len(cams)} cameras read in "
+            f"{dt:.1f} s: OK")
+
+
+def main(argv: list[str]) -> int:
+    if not argv:
+        print(__doc__)
+        return 2
+    import lerobot
+
+    print(f"lerobot {getattr(lerobot, '__version__', '?')}")
+    for arg in argv:
+        try:
+            print(check(Path(arg)))
+        except Exception as e:
+            print(f"{arg}: FAILED: {type(e).__name__}: {e}")
+            return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
