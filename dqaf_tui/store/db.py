@@ -9,16 +9,18 @@ log in :mod:`dqaf_tui.store.decisions`.
 from __future__ import annotations
 
 import json
+import logging
 import math
 from collections.abc import Collection
 from datetime import date, datetime, time, timedelta
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from dqaf_tui import __version__
 from dqaf_tui.episode import EpisodeState
 from dqaf_tui.store import decisions as decision_log
 from dqaf_tui.store.connection import Database
+from dqaf_tui.store.relink import find_move
 from dqaf_tui.store.rows import (
     AssessmentRow,
     DecisionAction,
@@ -30,9 +32,14 @@ from dqaf_tui.store.rows import (
     to_sql_time,
 )
 
+if TYPE_CHECKING:
+    import sqlite3
+
 _ASSESSMENTS = "SELECT a.*, e.key AS key FROM assessments a JOIN episodes e ON e.id = a.episode_id"
 _DECISIONS = "SELECT d.*, e.key AS key FROM decisions d JOIN episodes e ON e.id = d.episode_id"
 _ENDINGS = (EpisodeState.COMPLETE, EpisodeState.ABORTED)
+
+logger = logging.getLogger(__name__)
 
 
 def episode_key(root: Path | str, path: Path | str) -> str:
@@ -101,10 +108,12 @@ class Store(Database):
         for a known one, ``state=None`` keeps its state (and failure reason), and
         ``task``, ``operator``, ``duration_s``, ``frames`` given as None keep their
         stored values. ``first_seen`` is set once. ``state`` may not be ``assessed``
-        (see :meth:`add_assessment`)."""
+        (see :meth:`add_assessment`). An unknown ``key`` holding a moved episode's
+        content takes over its row first (see :meth:`episode`)."""
         if not key:
             raise ValueError("an episode key cannot be empty")
         new_state = _upsert_state(state)
+        self.episode(key, path=path, fingerprint=fingerprint)  # re-links a moved episode
         params = {
             "key": key, "path": str(Path(path).absolute()), "fp": fingerprint,
             "format": format, "task": task, "operator": operator,
@@ -151,11 +160,39 @@ class Store(Database):
                        ended_as = COALESCE(?, ended_as), updated = ? WHERE id = ?""",
                 (new_state.value, reason, ended, self._now(), episode_id))
 
-    def episode(self, key: str) -> EpisodeRow | None:
-        """The episode ``key``, or None if the store has never seen it."""
+    def episode(self, key: str, *, path: Path | str | None = None,
+                fingerprint: str | None = None) -> EpisodeRow | None:
+        """The episode ``key``, or None if the store has never seen it.
+
+        An unknown ``key`` whose folder holds the content of a stored episode whose
+        folder is gone is that episode, moved: its row is re-linked to ``key`` (new key
+        and path; assessments and decisions kept) and returned
+        (:mod:`dqaf_tui.store.relink`). ``path`` and ``fingerprint`` say where the
+        episode of ``key`` is and its content, when the caller knows them."""
         with self._read() as conn:
             row = conn.execute("SELECT * FROM episodes WHERE key = ?", (key,)).fetchone()
+            if row is None and not self.read_only:
+                return self._relink(conn, key, path, fingerprint)
         return None if row is None else EpisodeRow.from_sql(row)
+
+    def _relink(self, conn: sqlite3.Connection, key: str, path: Path | str | None,
+                fp: str | None) -> EpisodeRow | None:
+        move = find_move(conn, key, path, fp)
+        if move is None:
+            return None
+        with self._write() as conn:  # re-checked: another process may have moved it
+            row = conn.execute(
+                """UPDATE episodes SET key = :key, path = :path, updated = :now
+                   WHERE id = :id AND key = :old
+                     AND NOT EXISTS (SELECT 1 FROM episodes WHERE key = :key)
+                   RETURNING *""",
+                {"key": move.key, "path": move.path, "now": self._now(), "id": move.id,
+                 "old": move.old_key}).fetchone()
+        if row is None:
+            return None
+        logger.info("episode %r moved to %r (same content): its assessments and decisions "
+                    "follow it", move.old_key, move.key)
+        return EpisodeRow.from_sql(row)
 
     def episodes(self, *, task: str | None = None, operator: str | None = None,
                  state: EpisodeState | str | Collection[EpisodeState | str] | None = None,

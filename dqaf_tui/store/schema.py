@@ -110,24 +110,36 @@ def user_version(conn: sqlite3.Connection) -> int:
     return int(conn.execute("PRAGMA user_version").fetchone()[0])
 
 
+def _known_version(found: int) -> int:
+    """``found`` if this program can bring it to its layout, else StoreError: a newer
+    layout is never downgraded, and a negative one was never written by any version
+    (the file was altered), so no migration can be trusted to apply to it."""
+    if found > STORE_VERSION:
+        raise StoreError(f"the state database has layout version {found}, newer than "
+                         f"this program's {STORE_VERSION}: upgrade dqaf-tui to open it")
+    if found < 0:
+        raise StoreError(f"the state database has layout version {found}, which no "
+                         f"dqaf-tui writes (0 to {STORE_VERSION}): the file was altered; "
+                         "it is left untouched")
+    return found
+
+
 def migrate(conn: sqlite3.Connection, target: int = STORE_VERSION) -> int:
     """Bring the database to layout ``target``, one transaction per migration.
 
     ``conn`` must be in autocommit mode (``isolation_level=None``) and outside a
     transaction. Safe against another process migrating at the same time: the version
     is read again once the write lock is held. Raises :class:`StoreError` if the file
-    is newer than this code (it is never downgraded). Returns the version reached.
+    is newer than this code (it is never downgraded) or its version is negative.
+    Returns the version reached.
     """
     if not 0 <= target <= STORE_VERSION:
         raise ValueError(f"no layout version {target} (known: 0..{STORE_VERSION})")
-    found = user_version(conn)
-    if found > STORE_VERSION:
-        raise StoreError(f"the state database has layout version {found}, newer than "
-                         f"this program's {STORE_VERSION}: upgrade dqaf-tui to open it")
+    found = _known_version(user_version(conn))
     while found < target:
         conn.execute("BEGIN IMMEDIATE")
         try:
-            found = user_version(conn)
+            found = _known_version(user_version(conn))
             if found < target:
                 MIGRATIONS[found](conn)
                 found += 1
