@@ -69,7 +69,7 @@ class Engine:
             raise DqafError(f"{root}: not a folder of recordings")
         self.session = session
         self.state_dir = Path(state_dir) if state_dir else self.root / ".dqaf"
-        self.store = Store.open(self.state_dir)
+        self.store = Store.open(self.state_dir, watch_lock=True)  # one watcher per folder
         self.on_event = on_event or (lambda e: None)
         self.quiet_seconds, self.live, self.use_polling = quiet_seconds, live, use_polling
         self.tick_seconds, self.rescan_seconds = tick_seconds, rescan_seconds
