@@ -8,13 +8,17 @@ with head-camera images, into a folder watched by the engine (``watch.engine.Eng
 the task being the one ``simulate()`` writes (its ``task.toml`` given as the task file,
 its first expert demo with images as the reference). Measured: from the moment the
 writer has appended the terminating bytes of ``data.json`` to the wall time of the
-engine's ``Assessed`` event (the assessment is committed to the store just before).
+engine's ``Assessed`` events (each assessment is committed to the store just before).
 
 - embedded backends (``--no-vlm``: kinematic progress, template feedback): target < 1 s;
 - the loopback model server (``tests/ollama_server.py``) answering each semantic (VLM)
   call after ``--semantic-s`` and the feedback call after ``--feedback-s`` (the paper's
   setting, ``method.md``: 43 s after the episode, 20 s when started during recording):
-  target < 6 s, since during recording only the final update and the feedback are left;
+  two figures, the *provisional* assessment (complete: VLM updates so far, kinematic
+  progress for the final one, template feedback; target < 0.5 s) and the *final* model
+  assessment (target <= 3 s: the feedback call starts with the provisional assessment,
+  beside the final VLM update, and is reused when that update leaves the evidence as
+  it was; its floor is the feedback call itself, ``--feedback-s``);
 - for comparison, offline: the same episode assessed after it ended with the same
   server, semantic updates one at a time and two at a time.
 
@@ -31,6 +35,7 @@ import sys
 import tempfile
 import threading
 import time
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -64,26 +69,43 @@ class Waiter:
     """Collects Assessed events from the engine's threads."""
 
     def __init__(self) -> None:
-        self.assessed: dict[str, Assessed] = {}
+        self.assessed: dict[str, list[Assessed]] = {}
         self.cond = threading.Condition()
 
     def __call__(self, e: Event) -> None:
         if isinstance(e, Assessed):
             with self.cond:
-                self.assessed[e.episode or ""] = e
+                self.assessed.setdefault(e.episode or "", []).append(e)
                 self.cond.notify_all()
 
-    def wait(self, key: str, timeout: float) -> Assessed:
+    def wait(self, key: str, timeout: float) -> list[Assessed]:
+        """Every Assessed event of ``key`` up to its final (not provisional) one."""
+        def final() -> bool:
+            return any(not e.provisional for e in self.assessed.get(key, []))
+
         with self.cond:
-            if not self.cond.wait_for(lambda: key in self.assessed, timeout):
+            if not self.cond.wait_for(final, timeout):
                 raise TimeoutError(f"{key} was not assessed within {timeout:g} s")
-            return self.assessed[key]
+            return list(self.assessed[key])
+
+
+@dataclass
+class Watched:
+    """One take recorded while watching: seconds from its end bytes to the provisional
+    Assessed event (None without one) and to the final one, the final event, the
+    stored final report and the end's ``time.monotonic()``."""
+
+    provisional_s: float | None
+    final_s: float
+    final: Assessed
+    report: dict[str, Any]
+    ended: float
+    stored: int
 
 
 def watched(session: Session, root: Path, state: Path, key: str,
-            spec: EpisodeSpec) -> tuple[float, Assessed, dict[str, Any], float]:
-    """Record ``spec`` into the watched ``root``; returns the seconds from the end bytes
-    to Assessed, the event, the stored report and the end's ``time.monotonic()``."""
+            spec: EpisodeSpec) -> Watched:
+    """Record ``spec`` into the watched ``root`` and wait for its final assessment."""
     waiter = Waiter()
     (root / key).parent.mkdir(parents=True)
     engine = Engine(root, session, state_dir=state, on_event=waiter)
@@ -91,12 +113,16 @@ def watched(session: Session, root: Path, state: Path, key: str,
     try:
         write_episode(spec, root / key, realtime=True)
         t_last, t_mono = time.time(), time.monotonic()
-        event = waiter.wait(key, timeout=120)
+        events = waiter.wait(key, timeout=120)
         report = engine.store.latest_assessment(key)
+        stored = len(engine.store.assessment_history(key))
     finally:
         engine.stop()
     assert report is not None
-    return event.time - t_last, event, report.report, t_mono
+    prov = next((e for e in events if e.provisional), None)
+    final = next(e for e in events if not e.provisional)
+    return Watched(None if prov is None else prov.time - t_last, final.time - t_last, final,
+                   report.report, t_mono, stored)
 
 
 def offline(task_file: Path, episode: Path, models: ModelOptions, concurrency: int,
@@ -137,12 +163,13 @@ def main(argv: list[str] | None = None) -> int:
         print(f"episode: {spec.duration:g} s of motion at 30 fps, written at the recording "
               f"rate with color_0 images")
 
-        sec, ev, rep, _ = watched(Session(task_file=src.task_file), tmp / "a", tmp / "sa",
-                                  key, spec)
+        w = watched(Session(task_file=src.task_file), tmp / "a", tmp / "sa", key, spec)
+        rep = w.report
         duration = rep["episode"]["duration_s"]
-        print(f"(a) embedded backends: {sec:6.2f} s from the last frame to the stored "
-              f"assessment (target < 1 s; engine's own figure {ev.latency_s:.2f} s; "
-              f"{rep['episode']['frames']} frames, {duration:.1f} s)")
+        print(f"(a) embedded backends: {w.final_s:6.2f} s from the last frame to the stored "
+              f"assessment (target < 1 s; engine's own figure {w.final.latency_s:.2f} s; "
+              f"{rep['episode']['frames']} frames, {duration:.1f} s; "
+              f"{'no provisional' if w.provisional_s is None else 'a provisional too'})")
 
         delays = {"vlm-test": a.semantic_s, "llm-test": a.feedback_s}
 
@@ -156,14 +183,21 @@ def main(argv: list[str] | None = None) -> int:
             models = ModelOptions(enabled=True, host=server.host, vlm_model="vlm-test",
                                   llm_model="llm-test")
             session = Session(task_file=src.task_file, models=models)
-            sec, ev, rep, ended = watched(session, tmp / "b", tmp / "sb", key, spec)
+            w = watched(session, tmp / "b", tmp / "sb", key, spec)
             chats = server.chat_log()
-            after = sum(r.started >= ended for r in chats)
+            after = [r for r in chats if r.started >= w.ended]
+            feedback = sum(r.body["model"].startswith("llm-test") for r in after)
+            prov = "none" if w.provisional_s is None else f"{w.provisional_s:6.2f} s"
             print(f"(b) model server, {a.semantic_s:g} s per semantic call, {a.feedback_s:g} s "
-                  f"feedback: {sec:6.2f} s from the last frame to the stored assessment "
-                  f"(target < 6 s; paper: 20 s live, 43 s after)")
-            print(f"    {len(chats)} chat calls, {after} of them started after the last "
-                  f"frame; {describe(rep)}")
+                  f"feedback, from the last frame:")
+            print(f"    first complete (provisional) assessment: {prov} (target < 0.5 s)")
+            print(f"    final model assessment:                  {w.final_s:6.2f} s "
+                  f"(target <= 3 s, floor {a.feedback_s:g} s; before: 5.2 s; paper: 20 s "
+                  f"live, 43 s after)")
+            print(f"    {len(chats)} chat calls, {len(after)} of them started after the last "
+                  f"frame ({feedback} feedback: "
+                  f"{'reused' if feedback == 1 else 'asked again'}); {w.stored} assessments "
+                  f"stored; final: {describe(w.report)}")
             if not a.no_offline:
                 ep = tmp / "b" / key
                 for c in (1, 2):

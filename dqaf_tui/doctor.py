@@ -9,6 +9,10 @@
    model load when the model was not in memory yet);
 4. every recordings folder is readable, the state folder is writable (or can be created).
 
+A model server that is not on this machine gets a warning line (``WARN``: camera
+frames and assessments would leave the station); it does not change the exit status.
+A ``host`` that cannot be a server address is a :class:`~dqaf_tui.errors.UsageError`.
+
 ``DoctorReport.exit_code`` is 0 when everything is usable, 1 otherwise; its message
 says that the embedded backends (kinematic progress, template feedback) will be used
 when the model stages are not usable. ``print_report`` shows it with rich.
@@ -24,8 +28,9 @@ from pathlib import Path
 
 from pydantic import BaseModel, ConfigDict
 
+from dqaf_tui.errors import UsageError
 from dqaf_tui.llm.client import LlmError, OllamaClient
-from dqaf_tui.llm.config import DEFAULT_VLM, OllamaSettings
+from dqaf_tui.llm.config import DEFAULT_VLM, HostError, OllamaSettings, remote_warning
 from dqaf_tui.llm.health import check_health
 
 EMBEDDED = "the embedded backends (kinematic progress, template feedback) will be used"
@@ -46,12 +51,14 @@ class DoctorPaths:
 
 @dataclass
 class Check:
-    """One line of the report; ``area`` is ``models`` or ``paths``."""
+    """One line of the report; ``area`` is ``models`` or ``paths``; ``warn``: usable,
+    but the operator should know (shown as WARN)."""
 
     name: str
     ok: bool
     detail: str
     area: str = "models"
+    warn: bool = False
 
 
 @dataclass
@@ -94,6 +101,10 @@ def _round_trip(client: OllamaClient, model: str) -> Check:
 
 
 def _model_checks(settings: OllamaSettings, report: DoctorReport) -> None:
+    remote = remote_warning(settings.base_url)
+    if remote:
+        report.checks.append(Check("server location", True, remote[0].upper() + remote[1:],
+                                   warn=True))
     health = check_health(settings)
     if not health.reachable:
         report.checks.append(Check("server", False, f"{health.host}: {health.error}"))
@@ -158,7 +169,11 @@ def run_doctor(host: str | None, vlm_model: str | None, llm_model: str | None,
     if llm_model:
         update["llm_model"] = llm_model
     s = base.model_copy(update=update)
-    report = DoctorReport(host=s.base_url)
+    try:
+        host_url = s.base_url
+    except HostError as e:
+        raise UsageError(f"--ollama-host: {e}" if host else str(e)) from None
+    report = DoctorReport(host=host_url)
     _model_checks(s, report)
     p = paths if isinstance(paths, DoctorPaths) else DoctorPaths(list(paths or []))
     report.checks += [_readable(Path(r)) for r in p.recordings]
@@ -178,7 +193,8 @@ def print_report(report: DoctorReport, console: object | None = None) -> None:
     table.add_column("status")
     table.add_column("detail", overflow="fold")
     for c in report.checks:
-        table.add_row(c.name, "[green]ok[/]" if c.ok else "[red]FAIL[/]", c.detail)
+        status = "[red]FAIL[/]" if not c.ok else "[yellow]WARN[/]" if c.warn else "[green]ok[/]"
+        table.add_row(c.name, status, c.detail)
     out.print(table)
     out.print(("[green]" if report.exit_code == 0 else "[yellow]") + report.message + "[/]")
 

@@ -72,12 +72,20 @@ class Alert(Event):
 
 @dataclass(frozen=True)
 class Assessed(Event):
-    """An assessment is stored; ``summary`` has score, verdict and error counts."""
+    """An assessment is stored; ``summary`` has score, verdict, error counts and
+    ``provisional``.
+
+    ``provisional``: the take just ended and this is its provisional assessment
+    (complete, with kinematic progress standing in for the VLM updates still pending
+    and template feedback: ``watch.provisional``); the final one follows in a second
+    ``Assessed`` event with ``provisional`` False and a new ``assessment_id``, which
+    replaces it. ``latency_s``: seconds from the recording's last write to this event."""
 
     kind: ClassVar[str] = "assessed"
     assessment_id: int
     summary: dict[str, Any] = field(default_factory=dict)
     latency_s: float | None = None
+    provisional: bool = False
 
 
 @dataclass(frozen=True)

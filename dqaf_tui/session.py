@@ -16,11 +16,15 @@ from __future__ import annotations
 import logging
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from dqaf_tui.analysis.pipeline import Backends, Context
 from dqaf_tui.episode import Episode
-from dqaf_tui.errors import DqafError
+from dqaf_tui.errors import DqafError, UsageError
 from dqaf_tui.task import Task, default_task, find_task_file, load_task
+
+if TYPE_CHECKING:
+    from dqaf_tui.llm.config import OllamaSettings
 
 logger = logging.getLogger(__name__)
 
@@ -28,12 +32,35 @@ logger = logging.getLogger(__name__)
 @dataclass
 class ModelOptions:
     """Model settings from the command line; ``host`` None: ``llm.config`` reads
-    ``$OLLAMA_HOST`` (the one place it is read), else the default server."""
+    ``$OLLAMA_HOST`` (the one place it is read), else the default server. ``settings``:
+    the other model settings (timeouts, deadline, breaker), default
+    ``llm.config.OllamaSettings()``.
+
+    A ``host`` that cannot be a server address (``127.0.0.1:180912``, ``http://[::1``)
+    is a :class:`~dqaf_tui.errors.UsageError` at once, and so is a bad
+    ``$OLLAMA_HOST`` when models are enabled."""
 
     enabled: bool = False
     host: str | None = None
     vlm_model: str | None = None
     llm_model: str | None = None
+    settings: OllamaSettings | None = None
+
+    def __post_init__(self) -> None:
+        if self.host or self.enabled:
+            from dqaf_tui.llm.config import HostError, server_address
+
+            try:
+                server_address(self.host)
+            except HostError as e:
+                raise UsageError(f"--ollama-host: {e}" if self.host else str(e)) from None
+
+    @property
+    def server(self) -> str:
+        """The normalized address of the model server these options name."""
+        from dqaf_tui.llm.config import server_address
+
+        return server_address(self.host)
 
 
 @dataclass
@@ -99,7 +126,8 @@ class Session:
         if self.models.enabled:
             from dqaf_tui.llm.selection import select_model_backends
 
-            backends = select_model_backends(backends, task, self.models)
+            backends = select_model_backends(backends, task, self.models,
+                                             self.models.settings)
         self._backends[key] = backends
         return backends
 
@@ -108,13 +136,31 @@ class Session:
             self.notes.append(msg)
 
 
-def describe_backends(backends: Backends, models_enabled: bool) -> str:
+def describe_backends(backends: Backends, models_enabled: bool,
+                      server: str | None = None) -> str:
     """The backends in words for a status bar: ``VLM qwen2.5vl:7b ok``,
-    ``VLM offline -> kinematic``, ``kinematic (models off)``."""
+    ``VLM offline -> kinematic``, ``kinematic (models off)``; then, when the model
+    server's breaker is open, ``· models skipped until 14:32:05 (...) -> kinematic``,
+    and when ``server`` (the model server's address, models enabled) is not on this
+    machine, ``· REMOTE model server http://10.0.0.5:11434: frames leave the station``."""
     sem = backends.semantic.name if backends.semantic is not None else "none"
     fb = backends.feedback.name
     llm = f" · LLM {fb.split('llm:', 1)[1].split()[0]}" if "llm:" in fb else ""
-    if "vlm:" in sem:
-        return f"VLM {sem.split('vlm:', 1)[1].split()[0]} ok{llm}"
     base = "kinematic" if sem != "none" else "telemetry only"
-    return f"VLM offline -> {base}{llm}" if models_enabled else f"{base} (models off)"
+    if "vlm:" in sem:
+        base = "kinematic" if backends.kinematic is not None else "telemetry only"
+        text = f"VLM {sem.split('vlm:', 1)[1].split()[0]} ok{llm}"
+    elif models_enabled:
+        text = f"VLM offline -> {base}{llm}"
+    else:
+        text = f"{base} (models off)"
+    if models_enabled:
+        from dqaf_tui.llm.config import is_local
+        from dqaf_tui.llm.selection import model_status
+
+        skipped = model_status(backends.semantic, backends.feedback)
+        if skipped:
+            text += f" · {skipped} -> {base}, template feedback"
+        if server and not is_local(server):
+            text += f" · REMOTE model server {server}: frames leave the station"
+    return text

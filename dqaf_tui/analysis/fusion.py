@@ -10,7 +10,10 @@
   stores the kinematic trace next to it (``Assessment.kinematic_trace``), so a reader
   sees both; a single disagreeing update is not marked (one noisy answer).
 
-Updates are paired by time (within ``tol`` seconds); unpaired updates are not compared.
+Updates are paired by time (within ``tol`` seconds); unpaired updates are not compared,
+and neither are the VLM trace's updates that fell back to kinematic progress (``source``
+not ``vlm``): they agree with the kinematic trace by construction, so a trace whose
+every update fell back gets no "agree" note.
 """
 
 from __future__ import annotations
@@ -26,6 +29,8 @@ def _pairs(vlm: Sequence[SemanticUpdate], kin: Sequence[SemanticUpdate], tol: fl
     out = []
     j = 0
     for i, u in enumerate(vlm):
+        if u.source != "vlm":  # a fallback update: the kinematic one itself
+            continue
         while j < len(kin) and kin[j].t < u.t - tol:
             j += 1
         if j < len(kin) and abs(kin[j].t - u.t) <= tol:
@@ -66,7 +71,7 @@ def fuse(vlm_trace: Sequence[SemanticUpdate] | None,
     close_run()
     fused = [u.model_copy(update={"confidence": "low"}) if i in low else u
              for i, u in enumerate(vlm)]
-    if not notes:
+    if not notes and pairs:
         notes.append(f"VLM and kinematic progress agree within {max_gap:g} points "
                      f"(compared at {len(pairs)} updates)")
     return fused, notes

@@ -14,8 +14,11 @@ Contract:
 - every failure leaves as :class:`LlmError` with a ``kind`` (``unreachable``,
   ``timeout``, ``model_missing``, ``bad_request``, ``server_error``, ``bad_response``,
   ``invalid_answer``, ``deadline``), so callers fall back and say why;
-- a deadline set with :func:`deadline_scope` stops retries once passed, so a call
-  takes at most the deadline plus one request timeout;
+- a deadline set with :func:`deadline_scope` bounds the call: no retry once passed,
+  and each request's connect, read and write timeouts (and the wait for a request
+  slot) are cut to the time left (:class:`DeadlineTransport`), so a server that
+  accepts a request and never answers costs at most the deadline, not the deadline
+  plus a request timeout;
 - at most ``max_in_flight`` requests are in flight per wrapper (a semaphore);
 - every call leaves a :class:`CallRecord` (wall ms, server durations, token counts) and
   a warning when ``prompt_eval_count`` comes within ``ctx_margin`` of ``num_ctx`` (the
@@ -54,6 +57,36 @@ def shared_ssl_context() -> ssl.SSLContext:
     if not _SSL:
         _SSL.append(httpx.create_ssl_context())
     return _SSL[0]
+
+
+def time_left() -> float | None:
+    """Seconds to the deadline of the current :func:`deadline_scope` (None: none set)."""
+    deadline = _DEADLINE.get()
+    return None if deadline is None else deadline - time.monotonic()
+
+
+class DeadlineTransport(httpx.BaseTransport):
+    """An httpx transport that cuts every request's timeouts to the time left before
+    the deadline of the calling thread's :func:`deadline_scope` (a read timeout is
+    raised once it passes: the request counts as timed out)."""
+
+    def __init__(self, inner: httpx.BaseTransport) -> None:
+        self.inner = inner
+
+    def handle_request(self, request: httpx.Request) -> httpx.Response:
+        left = time_left()
+        if left is not None:
+            if left <= 0:
+                raise httpx.ReadTimeout("episode deadline passed", request=request)
+            timeout = dict(request.extensions.get("timeout") or {})
+            for phase in ("connect", "read", "write", "pool"):
+                current = timeout.get(phase)
+                timeout[phase] = left if current is None else min(float(current), left)
+            request.extensions["timeout"] = timeout
+        return self.inner.handle_request(request)
+
+    def close(self) -> None:
+        self.inner.close()
 
 
 class LlmError(Exception):
@@ -144,7 +177,8 @@ class OllamaClient:
         self.host = self.settings.base_url
         timeout = httpx.Timeout(timeout_s or self.settings.timeout_s,
                                 connect=self.settings.connect_timeout_s)
-        self.raw = ollama.Client(host=self.host, timeout=timeout, verify=shared_ssl_context())
+        transport = DeadlineTransport(httpx.HTTPTransport(verify=shared_ssl_context()))
+        self.raw = ollama.Client(host=self.host, timeout=timeout, transport=transport)
         self._slots = threading.Semaphore(self.settings.max_in_flight)
         self._lock = threading.Lock()
         self.records: list[CallRecord] = []
@@ -228,7 +262,7 @@ class OllamaClient:
                 raise LlmError("deadline", "episode deadline passed before the request")
             rec.requests += 1
             try:
-                with self._slots:
+                with self._slot(deadline):
                     resp = self._chat_once(model, messages, schema, num_predict)
             except (ConnectionError, httpx.TransportError, ollama.ResponseError,
                     ValueError) as e:
@@ -243,6 +277,17 @@ class OllamaClient:
                 continue
             self._note_metrics(resp, rec)
             return resp
+
+    @contextlib.contextmanager
+    def _slot(self, deadline: float | None) -> Iterator[None]:
+        """One of the ``max_in_flight`` request slots, waited for until the deadline."""
+        wait = None if deadline is None else max(0.0, deadline - time.monotonic())
+        if not self._slots.acquire(timeout=wait):
+            raise httpx.PoolTimeout("no free request slot before the episode deadline")
+        try:
+            yield
+        finally:
+            self._slots.release()
 
     def _chat_once(self, model: str, messages: list[dict[str, Any]], schema: dict[str, Any],
                    num_predict: int) -> ollama.ChatResponse:

@@ -37,6 +37,7 @@ class HealthReport:
 
     host: str
     reachable: bool = False
+    answered: bool = False  # something answered over HTTP, usable or not
     version: str | None = None
     error: str = ""
     models: dict[str, ModelHealth] = field(default_factory=dict)
@@ -54,6 +55,8 @@ class HealthReport:
 
     def why_not(self, model: str, vision: bool = False) -> str:
         """In words, why ``model`` cannot be used ('' when it can)."""
+        if not self.reachable and self.answered:
+            return f"model server {self.host} answers, but not as an Ollama server ({self.error})"
         if not self.reachable:
             return f"model server {self.host} not reachable ({self.error})"
         m = self.models.get(model)
@@ -91,13 +94,20 @@ def check_health(settings: OllamaSettings, models: Sequence[str] | None = None
     wanted = list(dict.fromkeys(models or [settings.vlm_model, settings.feedback_model]))
     report = HealthReport(host=settings.base_url)
     timeout = httpx.Timeout(settings.health_timeout_s, connect=settings.connect_timeout_s)
+    status = 0
     try:
         r = httpx.get(f"{report.host}/api/version", timeout=timeout,
                       verify=shared_ssl_context())
+        report.answered, status = True, r.status_code
         r.raise_for_status()
-        report.version = str(r.json().get("version", ""))
+        report.version = str(_json_object(r).get("version", ""))
         report.reachable = True
-    except (httpx.HTTPError, ValueError) as e:
+    except httpx.HTTPStatusError as e:
+        report.error = f"/api/version: HTTP {e.response.status_code}"
+    except ValueError as e:  # an HTTP answer whose body is not what Ollama sends
+        report.error = f"/api/version: HTTP {status}, {e}" if status else str(e)
+    except httpx.HTTPError as e:
+        report.answered = False
         report.error = f"{type(e).__name__}: {e}" if str(e) else type(e).__name__
     if report.reachable:
         client = OllamaClient(settings, timeout_s=settings.health_timeout_s)
@@ -109,11 +119,24 @@ def check_health(settings: OllamaSettings, models: Sequence[str] | None = None
     return report
 
 
+def _json_object(r: httpx.Response) -> dict[str, object]:
+    """The response body as a JSON object; ValueError in words when it is not one."""
+    try:
+        body = r.json()
+    except ValueError:
+        raise ValueError("the body is not JSON") from None
+    if not isinstance(body, dict):
+        raise ValueError("the body is not a JSON object")
+    return body
+
+
 def _models(client: OllamaClient, wanted: list[str], report: HealthReport) -> None:
     try:
         tags = client.list_models()
     except LlmError as e:
-        report.reachable, report.error = False, f"/api/tags failed ({e})"
+        report.reachable = False
+        report.error = (f"/api/tags: the answer is not a model list ({e.args[0]})"
+                        if e.kind == "bad_response" else f"/api/tags failed ({e})")
         return
     for name in wanted:
         m = ModelHealth(name=name)

@@ -12,9 +12,12 @@ after one health check per server and model set (cached for ``HEALTH_TTL_S``), r
   feedback model is present;
 - ``notes``: why a model stage was not used.
 
-Both wrappers share one :class:`~dqaf_tui.llm.fallback.FallbackLog`; per episode,
-``log.notes(episode_id)`` and the wrappers' ``name_for(episode_id)`` give the
-provenance of what actually ran.
+Both wrappers share one :class:`~dqaf_tui.llm.fallback.FallbackLog` and one episode
+deadline (``guard.Deadlines``); per episode, ``log.notes(episode_id)`` and the wrappers'
+``name_for(episode_id)`` give the provenance of what actually ran. Every stage on one
+server shares that server's circuit breaker (``guard.Breaker``, kept for the process:
+it carries over between episodes and tasks); :func:`model_status` words it. A server
+that is not on this machine adds a note saying that frames leave the station.
 """
 
 from __future__ import annotations
@@ -25,7 +28,8 @@ import threading
 import time
 from typing import TYPE_CHECKING, Any, Protocol
 
-from dqaf_tui.llm.config import DEFAULT_VLM, OllamaSettings
+from dqaf_tui.llm.config import DEFAULT_VLM, OllamaSettings, remote_warning
+from dqaf_tui.llm.guard import Breaker, Deadlines
 from dqaf_tui.llm.health import HealthReport, check_health
 from dqaf_tui.task import Task
 
@@ -54,6 +58,7 @@ HEALTH_TTL_S = 60.0
 _health_cache: dict[tuple[str, tuple[str, ...]], tuple[float, HealthReport]] = {}
 _cache_lock = threading.Lock()
 _clients: dict[str, OllamaClient] = {}
+_breakers: dict[str, Breaker] = {}
 
 
 def settings_for(models: ModelChoice, base: OllamaSettings | None = None) -> OllamaSettings:
@@ -94,6 +99,25 @@ def _client(settings: OllamaSettings) -> OllamaClient:
         return _clients[key]
 
 
+def breaker_for(settings: OllamaSettings) -> Breaker:
+    """The circuit breaker of the settings' server, one per server for the process."""
+    with _cache_lock:
+        if settings.base_url not in _breakers:
+            _breakers[settings.base_url] = Breaker(settings.max_failures, settings.cooldown_s,
+                                                   settings.max_cooldown_s)
+        return _breakers[settings.base_url]
+
+
+def model_status(*stages: object) -> str:
+    """The breaker of the first model stage among ``stages`` in words ('' when none is
+    open or no stage uses a model)."""
+    for stage in stages:
+        breaker = getattr(stage, "breaker", None)
+        if isinstance(breaker, Breaker):
+            return breaker.status()
+    return ""
+
+
 def select_model_backends(backends: Backends, task: Task, models: ModelChoice,
                           settings: OllamaSettings | None = None,
                           health: HealthReport | None = None) -> Backends:
@@ -107,6 +131,9 @@ def select_model_backends(backends: Backends, task: Task, models: ModelChoice,
     report = health or cached_health(s)
     notes = list(backends.notes)
     log = FallbackLog()
+    guard: dict[str, Any] = {"log": log, "breaker": breaker_for(s),
+                             "deadlines": Deadlines(s.episode_deadline_s),
+                             "deadline_s": s.episode_deadline_s, "max_failures": s.max_failures}
     semantic, kinematic, feedback = backends.semantic, backends.kinematic, backends.feedback
     why = report.why_not(s.vlm_model, vision=True)
     if why:
@@ -117,14 +144,15 @@ def select_model_backends(backends: Backends, task: Task, models: ModelChoice,
     else:
         vlm = VlmProgress(_client(s), s.vlm_model)
         kinematic = semantic
-        semantic = with_fallback(vlm, semantic, deadline_s=s.episode_deadline_s,
-                                 max_failures=s.max_failures, concurrency=s.concurrency,
-                                 log=log)
+        semantic = with_fallback(vlm, semantic, concurrency=s.concurrency, **guard)
     why = report.why_not(s.feedback_model)
     if why:
         notes.append(f"LLM feedback not used: {why}; template feedback used")
     else:
-        feedback = with_fallback(LlmFeedback(_client(s), s.feedback_model), feedback, log=log)
+        feedback = with_fallback(LlmFeedback(_client(s), s.feedback_model), feedback, **guard)
+    remote = remote_warning(s.base_url)
+    if remote and (semantic is not backends.semantic or feedback is not backends.feedback):
+        notes.append(remote)
     logger.info("task %s on %s: semantic %s, feedback %s%s", task.name, s.base_url,
                 getattr(semantic, "name", "none"), getattr(feedback, "name", "none"),
                 "".join(f"; {n}" for n in notes[len(backends.notes):]))

@@ -18,18 +18,36 @@ still ``recording`` or already ended (``complete``, ``aborted``): a finished rec
 found at start-up is never reported as recording. One bad
 episode never stops the others: its failure is stored and reported as an event, and
 logged with its traceback (``dqaf_tui.logs``). Recordings are only read.
+
+A take recorded while watching gets two assessments when model stages are in use: the
+*provisional* one the moment its last frame is read, then the *final* one
+(``watch.provisional``); both are stored, each announced by an ``Assessed`` event
+(``provisional`` True, then False). The episode stays ``analyzing`` in the store until
+the final one is stored, so a crash in between analyses it again at the next start.
+
+The store failing a write (``database or disk is full``, a lock held too long) never
+stops the threads: state changes are written best-effort, and an assessment's write is
+retried with backoff (0.5 s doubling to 10 s) for up to ``store_retry_seconds``; an
+``EngineError`` says so (once per outage, then every 30 s). An assessment still not
+stored after that is left for the next start (its episode is analysed again then), so
+the engine can still go idle. A store that cannot be written at start-up is a
+:class:`~dqaf_tui.errors.DqafError` (one line).
+
+The model stages' status (a circuit breaker that opened after a silent or failing
+server, and closed again) is re-read every tick: a change is a ``BackendsChanged``.
 """
 
 from __future__ import annotations
 
 import logging
 import queue
+import sqlite3
 import threading
 import time
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, TypeVar
 
 from dqaf_tui.episode import EpisodeState
 from dqaf_tui.errors import DqafError
@@ -44,16 +62,26 @@ from dqaf_tui.events import (
 from dqaf_tui.fingerprint import fingerprint
 from dqaf_tui.session import Session, describe_backends
 from dqaf_tui.sources.recorder_activity import last_change_wall
-from dqaf_tui.store import Store, episode_key
+from dqaf_tui.store import Store, StoreError, episode_key
 from dqaf_tui.watch.discovery import episode_dir_of, scan
 from dqaf_tui.watch.live import LiveAssessment
 from dqaf_tui.watch.observer import start_observer
+from dqaf_tui.watch.provisional import is_provisional
 from dqaf_tui.watch.tracker import Tracker
 
 if TYPE_CHECKING:
     from watchdog.observers.api import BaseObserver
 
+    from dqaf_tui.analysis.pipeline import Backends
+    from dqaf_tui.episode import Episode
+    from dqaf_tui.report import Assessment
+    from dqaf_tui.task import Task
+
 logger = logging.getLogger(__name__)
+T = TypeVar("T")
+
+#: Seconds between two EngineErrors about the same store outage.
+STORE_ERROR_EVERY_S = 30.0
 
 
 class Engine:
@@ -63,7 +91,7 @@ class Engine:
                  on_event: Callable[[Event], None] | None = None, quiet_seconds: float = 5.0,
                  live: bool = True, use_polling: bool = False, tick_seconds: float = 0.2,
                  rescan_seconds: float = 10.0, live_every_seconds: float = 0.5,
-                 semantic_concurrency: int = 2) -> None:
+                 semantic_concurrency: int = 2, store_retry_seconds: float = 300.0) -> None:
         self.root = Path(root).resolve()
         if not self.root.is_dir():
             raise DqafError(f"{root}: not a folder of recordings")
@@ -92,11 +120,25 @@ class Engine:
         self._logged: set[str] = set()  # repeating failures already logged (see _once)
         self.backends_status = "starting"
         self.observer_kind = "none"
+        self.store_retry_seconds = store_retry_seconds
+        # assessments given up on (store unwritable): key -> content fingerprint
+        self.unstored: dict[str, str] = {}
+        self._backends: Backends | None = None  # the ones described in backends_status
+        self._store_failing_since: float | None = None
+        self._store_reported_at = 0.0
 
     # --- life cycle ---------------------------------------------------------------
 
     def start(self) -> None:
-        for key in self.store.resume():
+        """Resume, start the observer, scan once and start the threads. Raises
+        :class:`DqafError` (one line) when the store cannot be written."""
+        try:
+            resumed = self.store.resume()
+        except sqlite3.OperationalError as e:
+            raise DqafError(f"{self.store.path}: the state database cannot be written "
+                            f"({e}): free space there or name another folder with "
+                            "--state-dir") from None
+        for key in resumed:
             self.emit(StateChanged(key, state=EpisodeState.COMPLETE,
                                    reason="resumed after a restart"))
         self._observer, self.observer_kind = start_observer(self.root, self._mark_dirty,
@@ -129,6 +171,58 @@ class Engine:
                 logger.exception("passing on a %s event failed (later %s failures are "
                                  "not logged)", type(event).__name__, type(e).__name__)
 
+    # --- the store's writes ---------------------------------------------------------
+
+    def _best_effort(self, what: str, fn: Callable[[], T]) -> T | None:
+        """``fn()`` (a store write); on a store failure, report it and return None."""
+        try:
+            out = fn()
+        except (sqlite3.OperationalError, StoreError) as e:
+            if self._stop.is_set():
+                return None
+            self._store_failed(what, e)
+            return None
+        self._store_ok()
+        return out
+
+    def _retrying(self, what: str, fn: Callable[[], T]) -> T | None:
+        """``fn()`` (a store write) retried with backoff while it fails with an
+        ``OperationalError`` (disk full, locked), for up to ``store_retry_seconds``;
+        None when it never succeeded (given up, or stopping)."""
+        delay, give_up = 0.5, time.monotonic() + self.store_retry_seconds
+        while True:
+            try:
+                out = fn()
+            except sqlite3.OperationalError as e:
+                if self._stop.is_set():
+                    return None
+                self._store_failed(what, e, retry_s=delay)
+                if time.monotonic() + delay > give_up:
+                    return None
+                self._stop.wait(delay)
+                delay = min(10.0, 2 * delay)
+                continue
+            self._store_ok()
+            return out
+
+    def _store_failed(self, what: str, e: Exception, retry_s: float | None = None) -> None:
+        now = time.monotonic()
+        first = self._store_failing_since is None
+        if first:
+            self._store_failing_since = now
+            logger.error("state database %s: %s failed: %s", self.store.path, what, e)
+        if first or now - self._store_reported_at >= STORE_ERROR_EVERY_S:
+            self._store_reported_at = now
+            then = f"; retrying in {retry_s:g} s" if retry_s is not None else ""
+            self.emit(EngineError(None, message=f"state database {self.store.path}: {what} "
+                                  f"failed ({e}){then}: free space in {self.state_dir}"))
+
+    def _store_ok(self) -> None:
+        if self._store_failing_since is not None:
+            logger.info("state database %s is written again (after %.0f s)", self.store.path,
+                        time.monotonic() - self._store_failing_since)
+            self._store_failing_since = None
+
     def _once(self, failure: str) -> bool:
         """True the first time ``failure`` is seen: a failure that repeats every tick or
         every event is logged once, not until the log rotates away everything else."""
@@ -145,9 +239,11 @@ class Engine:
         the worker takes it, and its key is in ``_busy`` from before it is queued until
         its analysis ends, so no hand-over between the two looks idle."""
         trackers = list(self.trackers.values())
-        return (not self._busy and self._queue.empty()
-                and all(t.state == EpisodeState.FAILED for t in trackers)
-                and not self.store.episodes(state=EpisodeState.ANALYZING))
+        if self._busy or not self._queue.empty() \
+                or not all(t.state == EpisodeState.FAILED for t in trackers):
+            return False
+        analyzing = {r.key for r in self.store.episodes(state=EpisodeState.ANALYZING)}
+        return not analyzing - self.unstored.keys()
 
     # --- discovery ----------------------------------------------------------------
 
@@ -166,6 +262,8 @@ class Engine:
         if key in self._busy or (key in self.trackers and not self.trackers[key].finished):
             return
         fp = fingerprint(d)
+        if self.unstored.get(key) == fp:
+            return  # given up on for this run (see _analyze): assessed at the next start
         row = self.store.episode(key)
         if key in self._known and row is not None and row.fingerprint == fp:
             return
@@ -175,16 +273,20 @@ class Engine:
         # recorded (a finished recording never is), so that is where `recording` comes
         # from, and a `recording` left by an earlier run is not believed either.
         if row is None or row.fingerprint != fp:
-            row = self.store.upsert_episode(key, d, fp, "unitree_json", task=task,
-                                            operator=self.session.operator,
-                                            state=EpisodeState.DISCOVERED)
+            row = self._best_effort(f"recording {key}", lambda: self.store.upsert_episode(
+                key, d, fp, "unitree_json", task=task, operator=self.session.operator,
+                state=EpisodeState.DISCOVERED))
         pending = self.store.needs_analysis(key, fp)
-        state = EpisodeState(row.state)
+        state = EpisodeState(row.state) if row is not None else EpisodeState.DISCOVERED
+        if not pending and state != EpisodeState.ASSESSED and self._left_provisional(key):
+            pending = True  # stopped between its provisional and its final assessment
         if not pending and state != EpisodeState.ASSESSED:
-            self.store.set_state(key, EpisodeState.ASSESSED)
+            self._best_effort(f"marking {key} assessed",
+                              lambda: self.store.set_state(key, EpisodeState.ASSESSED))
             state = EpisodeState.ASSESSED
         elif pending and state in (EpisodeState.RECORDING, EpisodeState.ASSESSED):
-            self.store.set_state(key, EpisodeState.DISCOVERED)
+            self._best_effort(f"queueing {key}",
+                              lambda: self.store.set_state(key, EpisodeState.DISCOVERED))
             state = EpisodeState.DISCOVERED
         if key not in self._known:
             self._known.add(key)
@@ -194,6 +296,12 @@ class Engine:
         self._announced.discard(key)
         self.trackers[key] = Tracker(key, d, self.quiet_seconds, robot=self._robot(d))
         self._wake.set()
+
+    def _left_provisional(self, key: str) -> bool:
+        """True when ``key``'s latest assessment is a provisional one (a run stopped
+        before the final one was stored)."""
+        latest = self.store.latest_assessment(key)
+        return latest is not None and is_provisional(latest.report)
 
     def _task(self, d: Path) -> tuple[str | None, str]:
         try:
@@ -213,13 +321,30 @@ class Engine:
             backends = self.session.backends_for(task)
         except DqafError:
             return
-        self.backends_status = describe_backends(backends, self.session.models.enabled)
-        logger.info("backends: %s (semantic %s, feedback %s)%s", self.backends_status,
+        self._backends = backends
+        logger.info("backends: %s (semantic %s, feedback %s)%s", self._status_of(backends),
                     backends.semantic.name if backends.semantic else "none",
                     backends.feedback.name, "".join(f"; {n}" for n in backends.notes))
+        self._refresh_backends()
+
+    def _status_of(self, backends: Backends) -> str:
+        models = self.session.models
+        return describe_backends(backends, models.enabled,
+                                 models.server if models.enabled else None)
+
+    def _refresh_backends(self) -> None:
+        """Emit ``BackendsChanged`` when the backends' words changed (a circuit breaker
+        opened or closed since)."""
+        backends = self._backends
+        if backends is None:
+            return
+        status = self._status_of(backends)
+        if status == self.backends_status:
+            return
+        self.backends_status = status
         self.emit(BackendsChanged(None, semantic=backends.semantic.name if backends.semantic
                                   else "none", feedback=backends.feedback.name,
-                                  detail=self.backends_status))
+                                  detail=status))
 
     def _robot(self, d: Path) -> str | None:
         try:
@@ -242,6 +367,7 @@ class Engine:
                 for key, tr in list(self.trackers.items()):
                     if not tr.finished:
                         self._tick(key, tr)
+                self._refresh_backends()
             except Exception as e:  # keep watching whatever happened to one episode
                 if self._once(f"loop {type(e).__name__}: {e}"):
                     logger.exception("watch loop (logged once)")
@@ -259,7 +385,8 @@ class Engine:
         state = tr.tick()
         if state != before or key not in self._announced:  # each state once per tracker
             self._announced.add(key)
-            self.store.set_state(key, state, tr.reason)
+            self._best_effort(f"state of {key}", lambda: self.store.set_state(key, state,
+                                                                              tr.reason))
             self.emit(StateChanged(key, state=state, reason=tr.reason))
         if state == EpisodeState.RECORDING and tr.new_frames and self.live:
             now = time.monotonic()
@@ -300,44 +427,85 @@ class Engine:
                 logger.log(logging.WARNING if isinstance(e, DqafError) else logging.ERROR,
                            "assessing %s failed: %s", key, reason,
                            exc_info=not isinstance(e, DqafError))
-                self.store.set_state(key, EpisodeState.FAILED, reason)
+                self._store_failure(key, reason)
                 self.emit(StateChanged(key, state=EpisodeState.FAILED, reason=reason))
                 self.emit(EngineError(key, message=reason))
             finally:
                 self._busy.discard(key)
+                self._refresh_backends()
+
+    def _store_failure(self, key: str, reason: str) -> None:
+        self._best_effort(f"failure of {key}",
+                          lambda: self.store.set_state(key, EpisodeState.FAILED, reason))
 
     def _analyze(self, key: str) -> None:
         from dqaf_tui.analysis.pipeline import assess
 
         tr = self.trackers.pop(key)
-        self.store.set_state(key, EpisodeState.ANALYZING)
+        self.unstored.pop(key, None)
+        self._best_effort(f"state of {key}",
+                          lambda: self.store.set_state(key, EpisodeState.ANALYZING))
         self.emit(StateChanged(key, state=EpisodeState.ANALYZING))
         ep = tr.episode()
         if ep is None:
             why = "; ".join(tr.problems)
             raise DqafError(f"{tr.path}: holds no complete frame" + (f" ({why})" if why else ""))
         task, source = self.session.task_for(tr.path)
+        fp = fingerprint(tr.path)
         live = self.lives.pop(key, None)
         if live is not None:
-            report = live.finish(ep)
+            def shown(a: Assessment) -> None:
+                self._store(key, tr.path, ep, task, fp, a, True)
+
+            report = live.finish(ep, provisional=shown)
         else:
             report = assess(ep, task, self.session.backends_for(task), self.session.context(source))
-        fp = fingerprint(tr.path)
-        self.store.upsert_episode(key, tr.path, fp, ep.source_format.value, task=task.name,
-                                  operator=self.session.operator, state=EpisodeState.ANALYZING)
-        aid = self.store.add_assessment(key, report.model_dump(mode="json"), fp)
-        latency = max(0.0, time.time() - last_change_wall(tr.path))
-        self.emit(Assessed(key, assessment_id=aid, latency_s=round(latency, 3), summary={
-            "score": report.quality.score, "verdict": report.verdict,
-            "major": report.errors.major, "minor": report.errors.minor}))
+        if not self._store(key, tr.path, ep, task, fp, report, False):
+            self.unstored[key] = fp
+            msg = (f"the assessment of {key} could not be stored within "
+                   f"{self.store_retry_seconds:g} s: it is assessed again at the next start")
+            logger.error("%s", msg)
+            self.emit(EngineError(key, message=msg))
+
+    def _store(self, key: str, path: Path, ep: Episode, task: Task, fp: str,
+               report: Assessment, provisional: bool) -> bool:
+        """Store ``report`` and announce it (``Assessed``); False when it could not be
+        stored. A provisional one is tried once (the final one follows) and leaves the
+        episode ``analyzing``; the final one is retried (``_retrying``)."""
+        dump = report.model_dump(mode="json")
+
+        def write() -> int:
+            self.store.upsert_episode(key, path, fp, ep.source_format.value, task=task.name,
+                                      operator=self.session.operator,
+                                      state=EpisodeState.ANALYZING)
+            return self.store.add_assessment(key, dump, fp)
+
+        what = f"storing the {'provisional ' if provisional else ''}assessment of {key}"
+        aid = self._best_effort(what, write) if provisional else self._retrying(what, write)
+        if aid is None:
+            return False
+        if provisional:  # until the final one is stored (a crash: analysed again)
+            self._best_effort(f"state of {key}",
+                              lambda: self.store.set_state(key, EpisodeState.ANALYZING))
+        latency = max(0.0, time.time() - last_change_wall(path))
+        self.emit(Assessed(key, assessment_id=aid, latency_s=round(latency, 3),
+                           provisional=provisional, summary={
+                               "score": report.quality.score, "verdict": report.verdict,
+                               "major": report.errors.major, "minor": report.errors.minor,
+                               "provisional": provisional}))
+        return True
 
     # --- decisions ----------------------------------------------------------------
 
     def decide(self, key: str, action: str, operator: str, reason: str | None = None,
-               feedback_shown: bool = False) -> int:
-        """Append a decision (accept/redo/undo) on the episode's latest assessment."""
-        latest = self.store.latest_assessment(key)
+               feedback_shown: bool = False, assessment_id: int | None = None) -> int:
+        """Append a decision (accept/redo/undo) on the assessment the operator saw:
+        ``assessment_id`` (the ``Assessed`` event's id of what is on screen, which may
+        be a provisional assessment), else the episode's latest assessment."""
+        if assessment_id is None:
+            latest = self.store.latest_assessment(key)
+            assessment_id = latest.id if latest else None
         row = self.store.episode(key)
         return self.store.record_decision(
             key, action, operator, task=row.task if row else None, reason=reason,
-            assessment_id=latest.id if latest else None, feedback_shown=feedback_shown)
+            assessment_id=assessment_id, feedback_shown=feedback_shown)

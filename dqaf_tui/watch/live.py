@@ -11,18 +11,27 @@ the semantic backend wrapped by :class:`CachedSemantic`: only the updates not ye
 computed (the final one) are asked for, and the feedback is written. Backends are
 causal (an update at ``t`` uses only samples and frames up to ``t``), so the result
 equals the offline assessment of the finished episode.
+
+With model stages, ``finish`` first hands a *provisional* assessment to its caller
+(``watch.provisional``: the VLM updates so far, kinematic ones standing in for the
+rest, template feedback) the moment the last frame is read, starts the model's
+feedback on it, and then computes the final assessment, which reuses that feedback
+unless the final update changed the evidence. The kinematic cross-check trace is
+computed once for both.
 """
 
 from __future__ import annotations
 
 import contextlib
 import threading
+import time
 from collections.abc import Callable, Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
 
 from dqaf_tui.analysis.anomalies import trace_anomalies
 from dqaf_tui.analysis.backends import Attributed, NotesLog, SemanticBackend
+from dqaf_tui.analysis.feedback import TemplateFeedback
 from dqaf_tui.analysis.metrics import METRICS, texts_of
 from dqaf_tui.analysis.pipeline import Backends, Context, assess
 from dqaf_tui.analysis.segments import runs, statuses
@@ -32,6 +41,11 @@ from dqaf_tui.episode import Episode
 from dqaf_tui.events import Alert, Event, LiveUpdate
 from dqaf_tui.report import Assessment, SemanticUpdate
 from dqaf_tui.task import Task
+from dqaf_tui.watch.provisional import (
+    ProvisionalSemantic,
+    SpeculativeFeedback,
+    provisional_note,
+)
 
 
 def _tkey(t: float) -> float:
@@ -147,11 +161,43 @@ class LiveAssessment:
             self.emit(Alert(self.key, metric=e.metric, message=texts_of(e.metric).alert,
                             t_start=e.t_start, t_end=e.t_end))
 
-    def finish(self, episode: Episode) -> Assessment:
-        """The final assessment: waits for pending updates, computes the rest."""
-        for f in list(self._pending.values()):
-            with contextlib.suppress(Exception):  # a failed update is recomputed below
-                f.result()
-        backends = Backends(semantic=self.cached, feedback=self.backends.feedback,
-                            kinematic=self.backends.kinematic, notes=self.backends.notes)
+    def finish(self, episode: Episode,
+               provisional: Callable[[Assessment], None] | None = None) -> Assessment:
+        """The final assessment: waits for pending updates, computes the rest.
+
+        With ``provisional`` and model stages that still owe work (a VLM trace, a model
+        feedback writer), the provisional assessment is passed to it first (module
+        docstring); the model feedback starts on it at once."""
+        b = self.backends
+        vlm_pending = self.cached is not None and b.kinematic is not None
+        feedback_pending = not isinstance(b.feedback, TemplateFeedback)
+        kinematic = CachedSemantic(b.kinematic) if b.kinematic is not None else None
+        feedback = b.feedback
+        if provisional is not None and (vlm_pending or feedback_pending):
+            with self._lock:
+                done = dict(self.cached.cache) if self.cached is not None else {}
+            semantic: SemanticBackend | None = self.cached
+            if vlm_pending and self.cached is not None and kinematic is not None:
+                semantic = ProvisionalSemantic(self.cached.name, done, kinematic)
+            note = provisional_note(vlm_pending, feedback_pending)
+            guess = assess(episode, self.task, Backends(
+                semantic=semantic, feedback=TemplateFeedback(), kinematic=kinematic,
+                notes=[*b.notes, note]), self.context)
+            if feedback_pending:
+                feedback = SpeculativeFeedback(b.feedback, guess, self.task)
+            provisional(guess)
+        self._wait_pending()
+        backends = Backends(semantic=self.cached, feedback=feedback,
+                            kinematic=kinematic, notes=b.notes)
         return assess(episode, self.task, backends, self.context)
+
+    def _wait_pending(self) -> None:
+        """Wait for the updates still in flight, at most the semantic stage's deadline
+        (``deadline_s`` of its fallback wrapper, if any): one not done by then is
+        asked for again by the final trace, within the same deadline."""
+        limit = getattr(self.backends.semantic, "deadline_s", None)
+        end = None if not isinstance(limit, int | float) else time.monotonic() + limit
+        for f in list(self._pending.values()):
+            left = None if end is None else max(0.0, end - time.monotonic())
+            with contextlib.suppress(Exception):  # a failed update is recomputed below
+                f.result(timeout=left)
