@@ -1,10 +1,26 @@
 """The episode screen: one assessment in full, and the keys to decide on it.
 
-Top: score, verdict, error counts, decision. Then the feedback (what / where / what to
-change), the semantic progress trace with its subtask bands, the telemetry per segment
-against thresholds, and the evidence table whose selected row shows its detail and
-camera frame. On a wide terminal the evidence sits in a right-hand column. A take that
-could not be assessed shows why (the header and the feedback panel) instead.
+Top: score, verdict, error counts, decision (the header shortens itself to keep them
+on a narrow terminal). Then the feedback (what / where / what to change), the semantic
+progress trace with its subtask bands, the telemetry per segment against thresholds,
+the per-step telemetry traces under it (on the same time axis), and the evidence
+table whose selected row shows its detail, the operator's camera frame and the
+expert's at the matching moment. A take that could not be assessed shows why (the
+header and the feedback panel) instead.
+
+Two layouts, chosen by the terminal's width (:data:`WIDE`) and rebuilt when a resize
+crosses it, so that what matters is on the first screen without scrolling:
+
+- wide (120x40): left, the feedback (scrolling in the room the charts leave), the
+  progress trace, the segment rows and the per-step traces; right, the evidence, its
+  detail and both frames;
+- narrow (80x24): one scrolling column, ordered feedback (a few lines, scrolling),
+  evidence, segment rows, the frames (their captions on the first screen), then the
+  evidence's detail, the per-step traces and the progress trace below the fold.
+
+The per-step traces are computed from the recording (``analysis.traces``, read off the
+UI thread through ``sources.episode_cache``): the stored report holds no per-step
+series.
 
 Thin: the detail comes from the station, drawn at once from its queue model and then
 as the store has it (read off the UI thread); decisions are forwarded to it. Accept and
@@ -14,14 +30,18 @@ it; the station refuses an accept with a message).
 
 from __future__ import annotations
 
-from typing import ClassVar, cast
+from typing import TYPE_CHECKING, ClassVar, cast
 
-from textual import on, work
+from textual import events, on, work
 from textual.app import ComposeResult
-from textual.containers import Vertical, VerticalScroll
+from textual.containers import Horizontal, Vertical, VerticalScroll
 from textual.screen import Screen
+from textual.worker import get_current_worker
 
 from dqaf_tui import keymap as k
+
+if TYPE_CHECKING:
+    from dqaf_tui.analysis.traces import StepTrace
 from dqaf_tui.episode import EpisodeState
 from dqaf_tui.report import Assessment, Evidence
 from dqaf_tui.screens.messages import RowsChanged
@@ -34,6 +54,33 @@ from dqaf_tui.widgets.metric_rows import MetricRows
 from dqaf_tui.widgets.progress_trace import ProgressTrace
 from dqaf_tui.widgets.score_header import ScoreHeader
 from dqaf_tui.widgets.status_bar import StatusBar
+from dqaf_tui.widgets.telemetry_traces import TelemetryTraces, Window
+
+WIDE = 110
+"""From this many columns the episode screen uses its two-column layout."""
+NARROW_EVIDENCE_ROWS = 3
+"""Evidence rows the narrow layout shows before the table scrolls."""
+
+
+def evidence_windows(a: Assessment) -> list[Window]:
+    """The time windows of ``a``'s telemetry evidence, to shade on the per-step traces."""
+    return [(e.metric, e.t_start, e.t_end, e.status) for e in a.evidence
+            if e.kind == "telemetry"]
+
+
+def load_traces(a: Assessment) -> list[StepTrace] | str:
+    """The per-step traces of ``a``'s recording, or why there are none (off the UI
+    thread: it reads the recording)."""
+    from dqaf_tui.analysis.traces import step_traces
+    from dqaf_tui.sources.episode_cache import load_episode
+
+    ep = a.episode
+    try:
+        episode = load_episode(ep.path, ep.id, ep.format, ep.robot or None)
+    except Exception as exc:  # an unreadable or vanished recording: say so in the chart
+        return f"per-step telemetry unavailable ({exc})"
+    traces = step_traces(episode)
+    return list(traces) if traces else "too few samples for per-step telemetry"
 
 
 def trace_title(a: Assessment) -> str:
@@ -60,6 +107,7 @@ class EpisodeScreen(Screen[None]):
         self.key = key
         self.detail: EpisodeDetail | None = None
         self._binding_state: tuple[bool, bool] = (False, False)
+        self.wide = self.app.size.width >= WIDE
 
     @property
     def station(self) -> Station:
@@ -71,24 +119,54 @@ class EpisodeScreen(Screen[None]):
 
     def compose(self) -> ComposeResult:
         yield ScoreHeader(id="score")
-        with VerticalScroll(id="episode-body"):
-            with Vertical(id="episode-main"):
-                yield FeedbackPanel(id="feedback", classes="section")
-                yield ProgressTrace(id="trace", classes="section")
+        if self.wide:
+            with Horizontal(id="episode-body", classes="-wide"):
+                with Vertical(id="episode-main"):
+                    with VerticalScroll(id="feedback-box", classes="section"):
+                        yield FeedbackPanel(id="feedback")
+                    yield ProgressTrace(id="trace", classes="section")
+                    yield MetricRows(id="metrics", classes="section")
+                    yield TelemetryTraces(id="steps", classes="section")
+                with VerticalScroll(id="episode-side"):
+                    yield EvidenceTable(id="evidence", classes="section")
+                    yield EvidenceDetail(id="evidence-detail")
+        else:
+            with VerticalScroll(id="episode-body", classes="-narrow"):
+                with VerticalScroll(id="feedback-box", classes="section"):
+                    yield FeedbackPanel(id="feedback")
+                yield EvidenceTable(id="evidence", classes="section",
+                                    max_rows=NARROW_EVIDENCE_ROWS)
                 yield MetricRows(id="metrics", classes="section")
-            with Vertical(id="episode-side"):
-                yield EvidenceTable(id="evidence", classes="section")
-                yield EvidenceDetail(id="evidence-detail")
+                yield EvidenceDetail(id="evidence-detail", frames_first=True)
+                yield TelemetryTraces(id="steps", classes="section")
+                yield ProgressTrace(id="trace", classes="section")
         yield StatusBar()
         yield KeyFooter()
 
     def on_mount(self) -> None:
-        self.query_one("#feedback").border_title = "Feedback"
-        self.query_one("#metrics").border_title = "Telemetry per segment (value / threshold)"
-        self.query_one("#evidence").border_title = "Evidence"
+        self._titles()
         self.query_one(ScoreHeader).show(self.key, None, "loading")
         self.detail = None  # anything shown before the screen was mounted is drawn again
         self.show_key(self.key)
+
+    def _titles(self) -> None:
+        self.query_one("#feedback-box").border_title = "Feedback"
+        self.query_one("#metrics").border_title = "Telemetry per segment (value / threshold)"
+        self.query_one("#steps").border_title = "Telemetry per step"
+        self.query_one("#evidence").border_title = "Evidence"
+
+    async def on_resize(self, event: events.Resize) -> None:
+        """A resize across :data:`WIDE` rebuilds the screen in the other layout and
+        draws the episode again."""
+        wide = event.size.width >= WIDE
+        if wide == self.wide:
+            return
+        self.wide = wide
+        await self.recompose()
+        self._titles()
+        detail, self.detail = self.detail, None
+        if detail is not None:
+            self.show(detail)
 
     # ---- loading and drawing ----------------------------------------------------
 
@@ -141,13 +219,35 @@ class EpisodeScreen(Screen[None]):
             trace.show([(u.t, u.progress) for u in a.semantic_trace], a.episode.duration_s,
                        a.plan, [u.t for u in a.semantic_trace if u.anomaly])
         self.query_one(MetricRows).show(a)
+        steps = self.query_one(TelemetryTraces)
+        if a is None:
+            steps.show_message("no assessment yet")
+        else:
+            steps.show_message("reading the per-step telemetry…")
+            self._load_steps(a)
         table = self.query_one(EvidenceTable)
         table.show(a)
         self._show_evidence(table.selected)
-        self.query_one("#episode-body", VerticalScroll).scroll_home(animate=False)
+        for scroll in self.query(VerticalScroll):
+            scroll.scroll_home(animate=False)
         if a is not None and row.assessment_id is not None:
             assessment_id = row.assessment_id
             self.call_after_refresh(self.station.feedback_displayed, row.key, assessment_id)
+
+    @work(thread=True, exclusive=True, group="steps", exit_on_error=False)
+    def _load_steps(self, a: Assessment) -> None:
+        traces = load_traces(a)
+        if not get_current_worker().is_cancelled:
+            self.app.call_from_thread(self._steps_loaded, a, traces)
+
+    def _steps_loaded(self, a: Assessment, traces: list[StepTrace] | str) -> None:
+        if self.assessment is not a or not self.is_attached:
+            return  # the operator moved on meanwhile
+        steps = self.query_one(TelemetryTraces)
+        if isinstance(traces, str):
+            steps.show_message(traces)
+        else:
+            steps.show(traces, a.episode.duration_s, evidence_windows(a))
 
     def _failure(self, detail: EpisodeDetail) -> str | None:
         """Why the take on screen could not be assessed (None unless it failed): the
@@ -168,8 +268,9 @@ class EpisodeScreen(Screen[None]):
     def _show_evidence(self, e: Evidence | None) -> None:
         """The detail of the selected evidence, and its time window on the trace."""
         self.query_one(EvidenceDetail).show(self.assessment, e)
-        self.query_one(ProgressTrace).set_highlight(None if e is None else (e.t_start,
-                                                                            e.t_end))
+        window = None if e is None else (e.t_start, e.t_end)
+        self.query_one(ProgressTrace).set_highlight(window)
+        self.query_one(TelemetryTraces).set_highlight(window)
 
     # ---- actions ------------------------------------------------------------------
 

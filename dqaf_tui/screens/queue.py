@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from typing import ClassVar, cast
 
-from textual import on
+from textual import events, on
 from textual.app import ComposeResult
 from textual.screen import ModalScreen, Screen
 from textual.widgets import DataTable, Input
@@ -22,8 +22,12 @@ from dqaf_tui.screens.station import Station, decidable
 from dqaf_tui.watch.queue_model import QueueRow
 from dqaf_tui.widgets.key_footer import KeyFooter
 from dqaf_tui.widgets.live_panel import LivePanel
-from dqaf_tui.widgets.queue_table import QueueTable
+from dqaf_tui.widgets.queue_table import NARROW, QueueTable
 from dqaf_tui.widgets.status_bar import StatusBar
+
+SORT_WORDS = {"newest": "newest first", "oldest": "oldest first",
+              "score": "score, worst first", "state": "state"}
+"""The sort orders of the queue model in words, for the table's title."""
 
 
 class QueueScreen(Screen[None]):
@@ -62,7 +66,12 @@ class QueueScreen(Screen[None]):
         yield KeyFooter()
 
     def on_mount(self) -> None:
+        self.table.set_narrow(self.size.width < NARROW)
         self.redraw()
+
+    def on_resize(self, event: events.Resize) -> None:
+        if self.table.set_narrow(event.size.width < NARROW):
+            self.redraw()
 
     @property
     def table(self) -> QueueTable:
@@ -76,9 +85,13 @@ class QueueScreen(Screen[None]):
 
     def redraw(self) -> None:
         model = self.station.model
-        self.table.show(model.visible(), model.live, model.errors)
-        self.sub_title = f"sorted by {model.sort}" + (
+        visible = model.visible()
+        self.table.show(visible, model.live, model.errors)
+        self.sub_title = f"sorted by {SORT_WORDS.get(model.sort, model.sort)}" + (
             f", filter “{model.filter_text}”" if model.filter_text else "")
+        shown = (f"{len(visible)} of {len(model.rows)}" if model.filter_text
+                 else str(len(visible)))
+        self.table.border_title = f"Queue · {shown} episodes · {self.sub_title} (s: sort)"
         self._draw_live()
         self._bindings_changed()
 

@@ -1,13 +1,17 @@
 """The detail of one evidence item: what was measured, the aligned semantic update
-(its rationale) and the camera frame at that moment."""
+(its rationale), and two camera frames side by side: the operator's at that moment and
+the expert's at the moment of the reference the alignment matched it to
+(:mod:`dqaf_tui.analysis.reference_moment`)."""
 
 from __future__ import annotations
 
 from rich.text import Text
 from textual.app import ComposeResult
-from textual.containers import Vertical
+from textual.containers import Horizontal, Vertical
 
+from dqaf_tui.analysis.reference_moment import ReferenceMoment, reference_moment
 from dqaf_tui.report import Assessment, Evidence, SemanticUpdate
+from dqaf_tui.sources.frame_at import FrameRequest
 from dqaf_tui.widgets.frame_view import FrameView
 from dqaf_tui.widgets.timeline import STATUS_STYLES
 from dqaf_tui.widgets.wrapped_text import WrappedText
@@ -61,25 +65,60 @@ def frame_time(a: Assessment, e: Evidence) -> float:
     return update.t if update is not None else (e.t_start + e.t_end) / 2
 
 
+def operator_request(a: Assessment, t: float) -> FrameRequest | str:
+    """The operator's frame at ``t`` (any format the report's episode is in)."""
+    ep = a.episode
+    if not ep.path:
+        return "no camera frame (no episode path)"
+    return FrameRequest(ep.path, t, ep.id, ep.format, ep.robot or None)
+
+
+def expert_request(a: Assessment, e: Evidence) -> FrameRequest | str:
+    """The expert's frame at the reference moment matching ``e`` (read in a worker: it
+    loads the task file), or why there is none."""
+    moment = reference_moment(a, aligned_update(a, e))
+    if not isinstance(moment, ReferenceMoment):
+        return moment
+    return FrameRequest(str(moment.episode), moment.t, robot=a.episode.robot or None,
+                        reference=True, note=moment.how)
+
+
 class EvidenceDetail(Vertical):
-    """Detail text and camera frame of the selected evidence."""
+    """Detail text and the operator's and the expert's frames of the selected evidence."""
 
     DEFAULT_CSS = """
     EvidenceDetail { height: auto; }
     EvidenceDetail > #evidence-text { height: auto; }
+    EvidenceDetail > #frames { height: auto; }
+    EvidenceDetail #operator-frame { margin-right: 1; }
     """
 
+    def __init__(self, *, id: str | None = None, frames_first: bool = False) -> None:
+        super().__init__(id=id)
+        self.frames_first = frames_first
+        """The frames above the text (a narrow screen: the table row above already
+        says what the item is)."""
+
     def compose(self) -> ComposeResult:
-        yield WrappedText(id="evidence-text")  # wraps: rationales can be long
-        yield FrameView()
+        if not self.frames_first:
+            yield WrappedText(id="evidence-text")  # wraps: rationales can be long
+        with Horizontal(id="frames"):
+            yield FrameView("operator", id="operator-frame")
+            yield FrameView("expert", id="expert-frame")
+        if self.frames_first:
+            yield WrappedText(id="evidence-text")
 
     def show(self, a: Assessment | None, e: Evidence | None) -> None:
         body = self.query_one("#evidence-text", WrappedText)
-        frame = self.query_one(FrameView)
+        mine = self.query_one("#operator-frame", FrameView)
+        expert = self.query_one("#expert-frame", FrameView)
         if a is None or e is None:
             body.update(Text("no evidence: every segment within thresholds", style="dim")
                         if a is not None else "")
-            frame.clear()
+            mine.clear()
+            expert.clear()
             return
         body.update(detail_text(a, e))
-        frame.show_at(a.episode.path, frame_time(a, e))
+        t = frame_time(a, e)
+        mine.show_request(lambda: operator_request(a, t), t)
+        expert.show_request(lambda: expert_request(a, e), t)

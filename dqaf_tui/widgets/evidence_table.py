@@ -150,8 +150,11 @@ class EvidenceTable(ScrollView, can_focus=True):
     class Selected(Message):
         evidence: Evidence | None
 
-    def __init__(self, *, id: str | None = None, classes: str | None = None) -> None:
+    def __init__(self, *, id: str | None = None, classes: str | None = None,
+                 max_rows: int = MAX_ROWS) -> None:
         super().__init__(id=id, classes=classes)
+        self.max_rows = max_rows
+        """Rows shown at most (the others scroll)."""
         self._items: list[Evidence] = []
         self._cells: list[tuple[Text, ...]] = []
         self._widths: list[int] = [cell_len(c) for c in COLUMNS]
@@ -178,8 +181,9 @@ class EvidenceTable(ScrollView, can_focus=True):
         self._widths = [max([cell_len(label), *(c[i].cell_len for c in self._cells)])
                         for i, label in enumerate(COLUMNS)]
         self.cursor_row, self.hover_row = 0, None
-        # A fixed height (header + rows, at most MAX_ROWS): no layout pass to find it.
-        self.styles.height = min(MAX_ROWS, len(self._items)) + 1 + self.styles.gutter.height
+        # A fixed height (header + rows, at most max_rows): no layout pass to find it.
+        self.styles.height = (min(self.max_rows, len(self._items)) + 1
+                              + self.styles.gutter.height)
         width = sum(self._widths) + 2 * CELL_PADDING * len(COLUMNS)
         self.virtual_size = Size(width, len(self._items) + 1)
         self.scroll_to(0, 0, animate=False)

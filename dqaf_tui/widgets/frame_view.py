@@ -1,13 +1,15 @@
-"""The camera frame at a moment of the episode, drawn in the terminal (textual-image).
+"""A camera frame at a moment of an episode, drawn in the terminal (textual-image).
 
-The frame comes from :func:`dqaf_tui.sources.frame_at.frame_at` (which reads the
-recording and caches it); reading it and decoding a JPEG take tens of milliseconds,
-so both happen in a thread worker, and the newest request wins. Where there is no
-frame, the caption says why.
+The frame comes from :mod:`dqaf_tui.sources.frame_at` (which reads the recording,
+any format, and caches it); finding the moment (the expert's, from the task file),
+reading and decoding take tens of milliseconds, so all of it happens in a thread
+worker, and the newest request wins. Above the image, a caption: the view's title
+(``operator``, ``expert``), then which camera at which time, or why there is no frame.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -19,7 +21,11 @@ from textual.worker import get_current_worker
 from textual_image.widget import Image
 
 from dqaf_tui.sources import frame_at as frames
+from dqaf_tui.sources.frame_at import CameraFrame, FrameRequest
 from dqaf_tui.widgets.text_block import TextBlock
+
+Resolve = Callable[[], "FrameRequest | str"]
+"""Finds the frame to show (off the UI thread), or says why there is none."""
 
 
 def warm_up() -> None:
@@ -30,51 +36,83 @@ def warm_up() -> None:
     frames.warm_up()
 
 
-def frame_image(folder: Path, t: float, max_side: int = 320) -> tuple[Any, str]:
-    """(RGB PIL image or None, caption) of the frame nearest ``t`` in ``folder``."""
-    frame = frames.frame_at(folder, t, max_side)
+def to_pil(frame: CameraFrame) -> Any:
+    """The frame's BGR image as an RGB PIL image (None without an image)."""
     if frame.image is None:
-        return None, frame.caption
+        return None
     from PIL import Image as PILImage
 
-    return PILImage.fromarray(frame.image[:, :, ::-1].copy()), frame.caption
+    return PILImage.fromarray(frame.image[:, :, ::-1].copy())
+
+
+def frame_image(folder: Path, t: float, max_side: int = 320) -> tuple[Any, str]:
+    """(RGB PIL image or None, caption) of the frame nearest ``t`` in the xr_teleoperate
+    episode ``folder``."""
+    frame = frames.frame_at(folder, t, max_side)
+    return to_pil(frame), frame.caption
+
+
+def caption_text(title: str, caption: str) -> Text:
+    text = Text(no_wrap=True, overflow="ellipsis")
+    text.append(title, style="bold")
+    if caption:
+        text.append(f" · {caption}")
+    return text
 
 
 class FrameView(Vertical):
     """One camera frame and its caption (see module docstring)."""
 
     DEFAULT_CSS = """
-    FrameView { height: auto; }
-    FrameView > #frame-caption { color: $text-muted; }
-    FrameView > Image { width: 40; height: 12; display: none; }
+    FrameView { height: auto; width: 1fr; }
+    FrameView > .frame-caption { color: $text-muted; }
+    FrameView > Image { width: 26; height: 10; display: none; }
     FrameView.-has-frame > Image { display: block; }
     """
 
+    def __init__(self, title: str = "frame", *, id: str | None = None) -> None:
+        super().__init__(id=id)
+        self.title = title
+        self.caption = ""
+
     def compose(self) -> ComposeResult:
-        yield TextBlock(id="frame-caption")
+        yield TextBlock(caption_text(self.title, ""), classes="frame-caption")
         yield Image(None)
 
     def show_at(self, path: str | None, t: float) -> None:
-        """Show the frame nearest ``t`` seconds in the episode at ``path``."""
-        self.set_class(False, "-has-frame")
+        """Show the frame nearest ``t`` seconds in the xr_teleoperate episode at
+        ``path``."""
         if not path:
-            self._set(None, "no camera frame (no episode path)")
+            self.show_request(lambda: "no camera frame (no episode path)", t)
             return
-        caption = self.query_one("#frame-caption", TextBlock)
-        caption.update(Text(f"loading frame at {t:.1f} s…"))
-        self._load(Path(path), t)
+        self.show_request(lambda: FrameRequest(path, t), t)
+
+    def show_request(self, resolve: Resolve, t: float) -> None:
+        """Show the frame ``resolve`` finds (called in the worker), or its reason."""
+        self.set_class(False, "-has-frame")
+        self._caption(f"loading frame at {t:.1f} s…")
+        self._load(resolve)
 
     def clear(self) -> None:
         self.workers.cancel_group(self, "frame")
         self._set(None, "")
 
     @work(thread=True, exclusive=True, group="frame", exit_on_error=False)
-    def _load(self, folder: Path, t: float) -> None:
-        image, caption = frame_image(folder, t)
+    def _load(self, resolve: Resolve) -> None:
+        request = resolve()
+        if isinstance(request, str):
+            image, caption = None, request
+        else:
+            frame = request.read()
+            image, caption = to_pil(frame), frame.caption
         if not get_current_worker().is_cancelled:
             self.app.call_from_thread(self._set, image, caption)
 
+    def _caption(self, caption: str) -> None:
+        self.caption = caption
+        self.query_one(".frame-caption", TextBlock).update(caption_text(self.title, caption))
+
     def _set(self, image: Any, caption: str) -> None:
-        self.query_one("#frame-caption", TextBlock).update(Text(caption))
+        self._caption(caption)
         self.query_one(Image).image = image
         self.set_class(image is not None, "-has-frame")

@@ -15,9 +15,13 @@ shows the same keys in the same states as the stock ``Footer`` would.
 
 from __future__ import annotations
 
+from textual import events
 from textual.screen import Screen
 from textual.widgets import Footer
 from textual.widgets._footer import FooterKey
+
+COMPACT_BELOW = 100
+"""Below this width the footer uses Textual's compact style."""
 
 Shown = tuple[tuple[str, str, str, str, str], ...]
 """(key, key display, description, action, tooltip) of each key the footer shows."""
@@ -31,6 +35,11 @@ class KeyFooter(Footer):
         super().__init__()
         self._shown: Shown | None = None
         self._pending = False
+
+    def on_resize(self, event: events.Resize) -> None:
+        """Compact (less space around each key) under :data:`COMPACT_BELOW` columns, so
+        that every key of a screen fits an 80-column terminal."""
+        self.compact = event.size.width < COMPACT_BELOW
 
     def bindings_changed(self, screen: Screen[object]) -> None:
         """The screen's bindings may have changed. Keys that only changed state are

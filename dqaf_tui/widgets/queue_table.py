@@ -8,6 +8,11 @@ rewrites the state cell of its row (:meth:`QueueTable.show_live`).
 The verdict cell words the verdict as :mod:`~dqaf_tui.widgets.verdict_style` does
 (``cannot judge: redo`` without a score, ``pass, 2 to fix``); for a take that failed or
 stopped without an assessment it shows the beginning of the reason.
+
+Under :data:`NARROW` columns (an 80-column terminal) the table is narrowed so that the
+decision stays in view: the task column goes (the episode key names its folder, the
+status bar the task), so do the major/minor counts (the verdict says "pass, 2 to
+fix"), the episode cell keeps its last 22 characters and the live state drops its bar.
 """
 
 from __future__ import annotations
@@ -33,6 +38,9 @@ _STATE_STYLES = {EpisodeState.RECORDING: "bold red", EpisodeState.ANALYZING: "cy
                  EpisodeState.DISCOVERED: "dim"}
 _DECISIONS = {"accept": ("✓ accept", "bold green"), "redo": ("↻ redo", "bold magenta")}
 REASON_CELLS = 18
+NARROW = 100
+"""Below this many columns the table drops and shortens cells (module docstring)."""
+NARROW_DROPPED = ("task", "errors")
 
 
 def _cut(text: str, n: int) -> str:
@@ -45,9 +53,11 @@ def progress_bar(fraction: float, cells: int = 5) -> str:
     return "▰" * full + "▱" * (cells - full)
 
 
-def state_cell(row: QueueRow, live: LiveUpdate | None) -> Text:
+def state_cell(row: QueueRow, live: LiveUpdate | None, narrow: bool = False) -> Text:
     if row.state == EpisodeState.RECORDING or (
             live is not None and row.state == EpisodeState.DISCOVERED):
+        if live is not None and live.progress is not None and narrow:
+            return Text(f"● rec {live.progress:3.0f}%", style="bold red")
         if live is not None and live.progress is not None:
             return Text(f"● rec {progress_bar(live.progress / 100)} {live.progress:3.0f}%",
                         style="bold red")
@@ -60,7 +70,10 @@ def state_cell(row: QueueRow, live: LiveUpdate | None) -> Text:
     return Text(row.state, style=_STATE_STYLES.get(row.state, ""))
 
 
-def row_cells(row: QueueRow, live: LiveUpdate | None, error: str | None) -> list[Text | str]:
+def row_cells(row: QueueRow, live: LiveUpdate | None, error: str | None,
+              narrow: bool = False) -> list[Text | str]:
+    """The cells of ``row`` in :data:`COLUMNS` order (without the narrow table's
+    dropped columns when ``narrow``)."""
     duration = live.duration_s if live is not None else row.duration_s
     dur = "" if duration is None else f"{duration:.1f}s"
     score: Text | str = ""
@@ -80,6 +93,9 @@ def row_cells(row: QueueRow, live: LiveUpdate | None, error: str | None) -> list
     else:
         verdict = ""
     label, style = _DECISIONS.get(row.decision or "", ("", ""))
+    if narrow:
+        return [_cut(row.key, 22), state_cell(row, live, True), dur, score, verdict,
+                Text(label, style=style)]
     return [_cut(row.key, 24), _cut(row.task or "", 12), state_cell(row, live), dur, score,
             verdict, errors, Text(label, style=style)]
 
@@ -101,8 +117,23 @@ class QueueTable(DataTable[Text | str], inherit_bindings=False):
 
     def __init__(self, *, id: str | None = None) -> None:
         super().__init__(id=id, cursor_type="row", zebra_stripes=True)
+        self.narrow = False
+        self._add_columns()
+
+    def _add_columns(self) -> None:
         for label, key in COLUMNS:
-            self.add_column(label, key=key)
+            if not (self.narrow and key in NARROW_DROPPED):
+                self.add_column(label, key=key)
+
+    def set_narrow(self, narrow: bool) -> bool:
+        """Use the narrow columns (module docstring) or the full ones; True when that
+        changed (the caller then shows the rows again)."""
+        if narrow == self.narrow:
+            return False
+        self.narrow = narrow
+        self.clear(columns=True)
+        self._add_columns()
+        return True
 
     @property
     def current_key(self) -> str | None:
@@ -121,7 +152,8 @@ class QueueTable(DataTable[Text | str], inherit_bindings=False):
         keep = None if self.cursor_row == 0 else self.current_key
         self.clear()
         for row in rows:
-            self.add_row(*row_cells(row, live.get(row.key), errors.get(row.key)), key=row.key)
+            self.add_row(*row_cells(row, live.get(row.key), errors.get(row.key), self.narrow),
+                         key=row.key)
         keys = [r.key for r in rows]
         self.move_cursor(row=keys.index(keep) if keep in keys else 0, animate=False)
 
@@ -129,5 +161,6 @@ class QueueTable(DataTable[Text | str], inherit_bindings=False):
         """Rewrite the state and duration cells of ``row`` from a live update."""
         if row.key not in self.rows:
             return
-        self.update_cell(row.key, "state", state_cell(row, live), update_width=True)
+        self.update_cell(row.key, "state", state_cell(row, live, self.narrow),
+                         update_width=True)
         self.update_cell(row.key, "dur", f"{live.duration_s:.1f}s", update_width=True)

@@ -6,8 +6,9 @@ cannot be judged shows no score and no counts, only "CANNOT BE JUDGED: REDO"; a
 passing take with major items "PASS, N things to fix" (the badge gives the major
 count). A take with no assessment shows its state, or, when it failed, FAILED and the
 beginning of the reason (the feedback panel has it in full). What matters most comes
-first: a narrow terminal cuts the end of the line (the duration, the reason), not the
-decision.
+first, and on a narrow terminal the line gets shorter (:func:`fitted_header`: no
+duration, the key's last part, short counts) before anything is cut: the decision
+stays in view at 80 columns.
 """
 
 from __future__ import annotations
@@ -23,26 +24,41 @@ from dqaf_tui.widgets.verdict_style import failure_text, verdict_label
 DECISION_STYLES = {"accept": "bold green", "redo": "bold magenta"}
 
 
-def _decision(text: Text, decision: str | None, decided_by: str | None) -> None:
+def _decision(text: Text, decision: str | None, decided_by: str | None,
+              short: bool = False) -> None:
     if decision:
-        who = f" by {decided_by}" if decided_by else ""
+        who = f" by {decided_by}" if decided_by and not short else ""
         text.append(f"{decision.upper()}{who}", style=DECISION_STYLES.get(decision, "bold"))
     else:
         text.append("undecided", style="dim")
 
 
+def _short_key(key: str) -> str:
+    """The last part of an episode key, ``…/`` for the parts left out."""
+    head, sep, last = key.rpartition("/")
+    return f"…/{last}" if sep and head else key
+
+
+LEVELS = 4
+"""How many ever shorter forms :func:`header_text` knows (0: the full line)."""
+
+
 def header_text(key: str, a: Assessment | None, state: str, decision: str | None,
-                decided_by: str | None, reason: str | None = None, path: str = "") -> Text:
+                decided_by: str | None, reason: str | None = None, path: str = "",
+                level: int = 0) -> Text:
     """The header of episode ``key``: ``a`` its assessment (None: none yet, ``state``
-    says why, and ``reason`` why it failed, ``path`` its folder)."""
+    says why, and ``reason`` why it failed, ``path`` its folder). ``level`` 1 drops the
+    duration, 2 also shortens the key to its last part, 3 also shortens the counts
+    (``M2 m1``), the score (no ``/10``) and the decision (no operator)."""
     text = Text(no_wrap=True, overflow="ellipsis", end="")
-    text.append(f" {key} ", style="bold reverse")
+    text.append(f" {_short_key(key) if level >= 2 else key} ", style="bold reverse")
+    short = level >= 3
     if a is None:
         if state == EpisodeState.FAILED:
             text.append("  ")
             text.append(" FAILED ", style="bold white on red")
             text.append("  ")
-            _decision(text, decision, decided_by)
+            _decision(text, decision, decided_by, short)
             text.append(f"  {failure_text(reason, path)}", style="red")
         else:
             text.append(f"  {state}: no assessment yet", style="italic")
@@ -54,19 +70,34 @@ def header_text(key: str, a: Assessment | None, state: str, decision: str | None
         q = a.quality.score
         text.append("q ")
         text.append(f"{q:.1f}", style=f"bold {score_style(q)}")
-        text.append("/10  ")
+        text.append(" " if short else "/10  ")
     text.append(f" {label.long} ", style=label.badge)
     if label.judged:
         text.append("  ")
         if a.verdict != "pass" or not a.errors.major:  # else the badge gives the count
-            text.append("major ")
+            text.append("M" if short else "major ")
             text.append(str(a.errors.major), style="bold red" if a.errors.major else "")
             text.append(" ")
-        text.append("minor ")
+        text.append("m" if short else "minor ")
         text.append(str(a.errors.minor), style="bold yellow" if a.errors.minor else "")
     text.append("  ")
-    _decision(text, decision, decided_by)
-    text.append(f"  {a.episode.duration_s:.1f} s", style="dim")
+    _decision(text, decision, decided_by, short)
+    if level == 0:
+        text.append(f"  {a.episode.duration_s:.1f} s", style="dim")
+    return text
+
+
+def fitted_header(width: int, key: str, a: Assessment | None, state: str,
+                  decision: str | None, decided_by: str | None, reason: str | None = None,
+                  path: str = "") -> Text:
+    """The longest form of :func:`header_text` that fits ``width`` cells (the shortest
+    when none does; a failure's reason is then cut at the end): the decision stays in
+    view on an 80-column terminal."""
+    text = Text()
+    for level in range(LEVELS):
+        text = header_text(key, a, state, decision, decided_by, reason, path, level)
+        if text.cell_len <= width:
+            break
     return text
 
 
@@ -81,13 +112,20 @@ class ScoreHeader(Widget):
 
     def __init__(self, *, id: str | None = None) -> None:
         super().__init__(id=id)
-        self._text = Text()
+        self._shown: tuple[str, Assessment | None, str, str | None, str | None, str | None,
+                           str] = ("", None, "", None, None, None, "")
+        self._text: tuple[int, Text] | None = None
 
     def show(self, key: str, a: Assessment | None, state: str = "",
              decision: str | None = None, decided_by: str | None = None,
              reason: str | None = None, path: str = "") -> None:
-        self._text = header_text(key, a, state, decision, decided_by, reason, path)
+        self._shown = (key, a, state, decision, decided_by, reason, path)
+        self._text = None
         self.refresh()
 
     def render(self) -> Text:
-        return self._text
+        """The header fitted to the widget's width (built once per change and width)."""
+        width = self.size.width
+        if self._text is None or self._text[0] != width:
+            self._text = (width, fitted_header(width, *self._shown))
+        return self._text[1]
