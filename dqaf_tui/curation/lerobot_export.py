@@ -33,6 +33,7 @@ same store, recordings and options give the same bytes.
 
 from __future__ import annotations
 
+import re
 import shutil
 from collections import Counter
 from collections.abc import Callable, Sequence
@@ -147,13 +148,27 @@ def _cut(report: dict[str, Any]) -> tuple[float, float] | None:
     return float(a), float(b)
 
 
+def camera_name(name: str) -> str:
+    """A camera's name in the dataset (``observation.images.<name>``): LeRobot's feature
+    names hold no ``/``, so an MCAP topic ``/camera/head/compressed`` becomes
+    ``camera_head_compressed`` (characters other than letters, digits, ``_ . -``
+    become ``_``, leading and trailing ones dropped)."""
+    return re.sub(r"[^A-Za-z0-9_.-]+", "_", name).strip("_.") or "camera"
+
+
+def with_dataset_cameras(ep: Episode) -> Episode:
+    """``ep`` with its frame sources under their dataset names (:func:`camera_name`)."""
+    ep.frames = {camera_name(k): v for k, v in sorted(ep.frames.items())}
+    return ep
+
+
 def _cameras(ep: Episode, t0: float) -> dict[str, tuple[int, int]]:
     """Camera -> (height, width) of the image nearest the first kept row; cameras whose
     image does not decode are left out."""
     from dqaf_tui.curation.lerobot_video import CameraFrames
 
     out: dict[str, tuple[int, int]] = {}
-    for name, src in sorted(ep.frames.items()):
+    for name, src in sorted(with_dataset_cameras(ep).frames.items()):
         if len(src.times()) == 0:
             continue
         img = CameraFrames(src).bgr_at(t0)
@@ -319,7 +334,7 @@ def write_export(out: Path, plan: Plan, options: ExportOptions, load: Loader,
             if progress is not None:
                 progress(k.key)
             try:
-                ep = load(k.record)
+                ep = with_dataset_cameras(load(k.record))
                 written = writer.add(ep, k.span, k.task, _extra(k))
             except (DqafError, OSError) as e:
                 plan.drop(k.key, k.record.path, f"cannot be read: {e}")

@@ -184,3 +184,41 @@ def test_usage_errors(tmp_path: Path, capsys) -> None:
                "--lerobot", taken) == 2
     assert "exists and is not empty" in capsys.readouterr().err
     assert (taken / "notes.txt").read_text() == "mine"
+
+
+def test_mcap_and_lerobot_v30_inputs_keep_their_frames(tmp_path: Path) -> None:
+    """Each video frame of the export is the source's image of that row: an MCAP image
+    topic (a camera named after its topic) and a LeRobot v3.0 video shared by two
+    episodes, cut to the kept rows (``read_code`` tells which frame it is)."""
+    from fixtures_writers import (
+        G1_INSPIRE,
+        frame_number,
+        read_code,
+        synthetic_episode,
+        write_lerobot,
+        write_mcap,
+    )
+
+    mc = tmp_path / "mcap"
+    write_mcap(mc / "take.mcap", synthetic_episode(n=24, seed=3), list(G1_INSPIRE.joint_names),
+               image_topic="/camera/head/compressed")
+    lr = tmp_path / "lerobot"
+    write_lerobot(lr / "ds", [synthetic_episode(n=30, seed=1), synthetic_episode(n=36, seed=2)],
+                  version="v3.0", video_episodes=[0, 1], per_file=2)
+    expected = {"take": [list(range(24))],
+                "ds": [[frame_number(0, j) for j in range(30)],
+                       [frame_number(1, j) for j in range(36)]]}
+    for name, root in (("take", mc), ("ds", lr)):
+        out = tmp_path / f"out_{name}"
+        assert run("export", root, "--state-dir", tmp_path / f"s_{name}", "--no-vlm",
+                   "--lerobot", out) == 0
+        assert problems(out) == []
+        manifest = json.loads((out / "meta" / "dqaf_manifest.json").read_text())
+        assert len(manifest["kept"]) == len(expected[name]), manifest["dropped"]
+        for h in LeRobotDataset(out):
+            ep = h.load()
+            (cam,) = ep.frames.values()
+            codes = [read_code(cam.read(j, max_side=None)) for j in range(ep.n_frames)]
+            assert codes == expected[name][h.index]
+    info = json.loads((tmp_path / "out_take" / "meta" / "info.json").read_text())
+    assert "observation.images.camera_head_compressed" in info["features"]
