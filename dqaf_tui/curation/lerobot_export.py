@@ -324,7 +324,12 @@ def write_export(out: Path, plan: Plan, options: ExportOptions, load: Loader,
                  selection: dict[str, Any], source: str, overwrite: bool = False,
                  progress: Callable[[str], None] | None = None) -> ExportResult:
     """Write the planned dataset to ``out`` (built beside it, then moved into place)
-    and its manifest; an episode that cannot be read again is dropped."""
+    and its manifest; an episode that cannot be read again is dropped. Raises
+    :class:`DqafError` naming the commonest reasons when no episode is kept (an empty
+    dataset is never written)."""
+    if not plan.kept:
+        raise DqafError(f"no episode to export: {len(plan.dropped)} left out ("
+                        f"{_reasons(plan.dropped)})")
     tmp = prepare_out(out, overwrite)
     try:
         writer = DatasetWriter(tmp, options.version, plan.fps or 30, plan.joint_names,
@@ -353,6 +358,12 @@ def write_export(out: Path, plan: Plan, options: ExportOptions, load: Loader,
         shutil.rmtree(out)
     tmp.rename(out)
     return ExportResult(out, len(kept_rows), int(info["total_frames"]), manifest)
+
+
+def _reasons(dropped: Sequence[dict[str, str]], shown: int = 3) -> str:
+    """The commonest reasons, with their counts (the words before any parenthesis)."""
+    counts = Counter(d["reason"].split(" (")[0] for d in dropped)
+    return "; ".join(f"{n} x {why}" for why, n in counts.most_common(shown)) or "none found"
 
 
 def _kept_row(k: Kept, index: int, notes: list[str]) -> dict[str, Any]:

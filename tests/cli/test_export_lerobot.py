@@ -184,6 +184,11 @@ def test_usage_errors(tmp_path: Path, capsys) -> None:
                "--lerobot", taken) == 2
     assert "exists and is not empty" in capsys.readouterr().err
     assert (taken / "notes.txt").read_text() == "mine"
+    # nothing accepted: no empty dataset, the reasons instead
+    assert run("export", SAMPLE, "--state-dir", state, "--no-vlm", "--accepted",
+               "--lerobot", tmp_path / "none") == 1
+    assert "no episode to export: 13 left out (13 x no decision)" in capsys.readouterr().err
+    assert not (tmp_path / "none").exists()
 
 
 def test_mcap_and_lerobot_v30_inputs_keep_their_frames(tmp_path: Path) -> None:
