@@ -46,6 +46,7 @@ from dqaf_tui.episode import EpisodeState
 from dqaf_tui.report import Assessment, Evidence
 from dqaf_tui.screens.messages import RowsChanged
 from dqaf_tui.screens.station import EpisodeDetail, Station
+from dqaf_tui.watch.provisional import PREFIX as PROVISIONAL
 from dqaf_tui.widgets.evidence_detail import EvidenceDetail
 from dqaf_tui.widgets.evidence_table import EvidenceTable
 from dqaf_tui.widgets.feedback_panel import FeedbackPanel
@@ -81,6 +82,14 @@ def load_traces(a: Assessment) -> list[StepTrace] | str:
         return f"per-step telemetry unavailable ({exc})"
     traces = step_traces(episode)
     return list(traces) if traces else "too few samples for per-step telemetry"
+
+
+def provisional_note(a: Assessment | None) -> str | None:
+    """The note that makes ``a`` a provisional assessment (``watch.provisional``), None
+    for a final one."""
+    if a is None:
+        return None
+    return next((n for n in a.provenance.notes if n.startswith(PROVISIONAL)), None)
 
 
 def trace_title(a: Assessment) -> str:
@@ -202,15 +211,17 @@ class EpisodeScreen(Screen[None]):
         self.key = detail.row.key
         row, a = detail.row, detail.assessment
         failure = self._failure(detail)
+        pending = provisional_note(a)
         self.query_one(ScoreHeader).show(row.key, a, detail.problem or row.state,
-                                         row.decision, row.decided_by, failure, row.path)
+                                         row.decision, row.decided_by, failure, row.path,
+                                         pending is not None)
         bindings = (a is not None or failure is not None, bool(row.decision))
         if bindings != self._binding_state:
             self._binding_state = bindings
             self.refresh_bindings()
         if same:
             return
-        self.query_one(FeedbackPanel).show(a, failure)
+        self.query_one(FeedbackPanel).show(a, failure, pending)
         trace = self.query_one(ProgressTrace)
         if a is None:
             trace.show([], 0.0, empty="no assessment yet")

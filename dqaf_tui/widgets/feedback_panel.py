@@ -1,8 +1,9 @@
 """The feedback: what went wrong, where (subtask and time window), and what to change.
 
 Each item is a short block, major items first, with the evidence ids it cites so the
-operator can find them in the evidence table. A take that could not be assessed shows
-the error instead, and that it can be marked for redo.
+operator can find them in the evidence table. A provisional assessment (the models'
+final one is pending) says so first. A take that could not be assessed shows the error
+instead, and that it can be marked for redo.
 """
 
 from __future__ import annotations
@@ -54,20 +55,33 @@ def failure_block(reason: str) -> Text:
     return text
 
 
+def provisional_block(note: str) -> Text:
+    """The line above a provisional assessment's feedback: what is still pending."""
+    text = Text()
+    text.append(" provisional ", style="bold black on grey70")
+    text.append(" ")
+    text.append(note.split(":", 1)[-1].strip(), style="italic")
+    return text
+
+
 class FeedbackPanel(WrappedText):
     """The feedback items of one assessment (see module docstring)."""
 
-    def show(self, assessment: Assessment | None, failure: str | None = None) -> None:
+    def show(self, assessment: Assessment | None, failure: str | None = None,
+             provisional: str | None = None) -> None:
         """The items of ``assessment``; without one, why the take could not be
-        assessed (``failure``, in full) and what to do, or that none is there yet."""
+        assessed (``failure``, in full) and what to do, or that none is there yet.
+        ``provisional``: the assessment is provisional, this note says what is pending
+        (shown above the items)."""
         if assessment is None:
             self.update(Text("no assessment yet", style="dim italic") if failure is None
                         else failure_block(failure))
             return
         items = sorted(assessment.feedback, key=lambda f: (f.severity != "major",
                                                            f.where.t_start))
+        head = [provisional_block(provisional)] if provisional else []
         if not items:
-            self.update(Text("No feedback: nothing to change in this episode.",
-                             style="green"))
+            self.update(Group(*head, Text("No feedback: nothing to change in this episode.",
+                                          style="green")))
             return
-        self.update(Group(*(feedback_block(f, assessment.plan) for f in items)))
+        self.update(Group(*head, *(feedback_block(f, assessment.plan) for f in items)))

@@ -4,7 +4,8 @@ the decision in force.
 The verdict reads as :mod:`dqaf_tui.widgets.verdict_style` words it: a take that
 cannot be judged shows no score and no counts, only "CANNOT BE JUDGED: REDO"; a
 passing take with major items "PASS, N things to fix" (the badge gives the major
-count). A take with no assessment shows its state, or, when it failed, FAILED and the
+count). A provisional assessment (the take just ended, the models' final one is pending) is
+marked so. A take with no assessment shows its state, or, when it failed, FAILED and the
 beginning of the reason (the feedback panel has it in full). What matters most comes
 first, and on a narrow terminal the line gets shorter (:func:`fitted_header`: no
 duration, the key's last part, short counts) before anything is cut: the decision
@@ -45,11 +46,13 @@ LEVELS = 4
 
 def header_text(key: str, a: Assessment | None, state: str, decision: str | None,
                 decided_by: str | None, reason: str | None = None, path: str = "",
-                level: int = 0) -> Text:
+                level: int = 0, provisional: bool = False) -> Text:
     """The header of episode ``key``: ``a`` its assessment (None: none yet, ``state``
-    says why, and ``reason`` why it failed, ``path`` its folder). ``level`` 1 drops the
-    duration, 2 also shortens the key to its last part, 3 also shortens the counts
-    (``M2 m1``), the score (no ``/10``) and the decision (no operator)."""
+    says why, and ``reason`` why it failed, ``path`` its folder; ``provisional``: ``a``
+    is the provisional assessment, the models' final one is pending). ``level`` 1 drops
+    the duration, 2 also shortens the key to its last part, 3 also shortens the counts
+    (``M2 m1``), the score (no ``/10``), the decision (no operator) and the provisional
+    mark (``prov.``)."""
     text = Text(no_wrap=True, overflow="ellipsis", end="")
     text.append(f" {_short_key(key) if level >= 2 else key} ", style="bold reverse")
     short = level >= 3
@@ -72,6 +75,9 @@ def header_text(key: str, a: Assessment | None, state: str, decision: str | None
         text.append(f"{q:.1f}", style=f"bold {score_style(q)}")
         text.append(" " if short else "/10  ")
     text.append(f" {label.long} ", style=label.badge)
+    if provisional:
+        text.append(" ")
+        text.append(" prov. " if short else " provisional ", style="bold black on grey70")
     if label.judged:
         text.append("  ")
         if a.verdict != "pass" or not a.errors.major:  # else the badge gives the count
@@ -89,13 +95,14 @@ def header_text(key: str, a: Assessment | None, state: str, decision: str | None
 
 def fitted_header(width: int, key: str, a: Assessment | None, state: str,
                   decision: str | None, decided_by: str | None, reason: str | None = None,
-                  path: str = "") -> Text:
+                  path: str = "", provisional: bool = False) -> Text:
     """The longest form of :func:`header_text` that fits ``width`` cells (the shortest
     when none does; a failure's reason is then cut at the end): the decision stays in
     view on an 80-column terminal."""
     text = Text()
     for level in range(LEVELS):
-        text = header_text(key, a, state, decision, decided_by, reason, path, level)
+        text = header_text(key, a, state, decision, decided_by, reason, path, level,
+                           provisional)
         if text.cell_len <= width:
             break
     return text
@@ -113,13 +120,13 @@ class ScoreHeader(Widget):
     def __init__(self, *, id: str | None = None) -> None:
         super().__init__(id=id)
         self._shown: tuple[str, Assessment | None, str, str | None, str | None, str | None,
-                           str] = ("", None, "", None, None, None, "")
+                           str, bool] = ("", None, "", None, None, None, "", False)
         self._text: tuple[int, Text] | None = None
 
     def show(self, key: str, a: Assessment | None, state: str = "",
              decision: str | None = None, decided_by: str | None = None,
-             reason: str | None = None, path: str = "") -> None:
-        self._shown = (key, a, state, decision, decided_by, reason, path)
+             reason: str | None = None, path: str = "", provisional: bool = False) -> None:
+        self._shown = (key, a, state, decision, decided_by, reason, path, provisional)
         self._text = None
         self.refresh()
 

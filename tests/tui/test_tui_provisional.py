@@ -1,0 +1,39 @@
+"""A provisional assessment (the take just ended; the models' final update and feedback
+are pending, ``watch.provisional``) reads "provisional" in the header and above the
+feedback, and the final one replaces it in place on the open episode screen."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from tui_fakes import make_app, make_assessment, settle
+
+from dqaf_tui.screens.episode import EpisodeScreen
+from dqaf_tui.watch.provisional import provisional_note
+from dqaf_tui.widgets.feedback_panel import FeedbackPanel
+
+
+async def test_provisional_then_final_in_place(tmp_path: Path) -> None:
+    first = make_assessment("episode_0001", score=6.4)
+    first.provenance.notes.append(provisional_note(True, True))
+    final = make_assessment("episode_0001", score=7.9)
+    app = make_app(tmp_path)
+    async with app.run_test(size=(120, 40)) as pilot:
+        await settle(pilot)
+        app.engine.discover("episode_0001", state="complete")
+        app.engine.assess("episode_0001", first)
+        await settle(pilot)
+        screen = app.screen
+        assert isinstance(screen, EpisodeScreen)
+        head = str(screen.query_one("#score").render())
+        assert "provisional" in head and "q 6.4" in head
+        shown = screen.query_one(FeedbackPanel).content
+        text = "\n".join(str(p) for p in shown.renderables)
+        assert text.startswith(" provisional ") and "model's feedback" in text
+        app.engine.assess("episode_0001", final)
+        await settle(pilot)
+        assert app.screen is screen
+        head = str(screen.query_one("#score").render())
+        assert "provisional" not in head and "q 7.9" in head
+        shown = screen.query_one(FeedbackPanel).content
+        assert "provisional" not in "\n".join(str(p) for p in shown.renderables)
