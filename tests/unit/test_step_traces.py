@@ -10,8 +10,8 @@ from pathlib import Path
 
 import numpy as np
 
-from dqaf_tui.analysis.traces import StepTrace, binned, limit_distance, step_traces
 from dqaf_tui.analysis.metrics.chatter import hysteresis
+from dqaf_tui.analysis.traces import StepTrace, binned, limit_distance, step_traces
 from dqaf_tui.sources.unitree_json import read_unitree_episode
 
 SAMPLES = Path(__file__).resolve().parents[2] / "sample_episodes" / "pick_can"
