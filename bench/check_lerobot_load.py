@@ -16,7 +16,9 @@ per episode) in a temporary copy, then loaded the same way.
 For every frame it checks: all features present, ``observation.state`` / ``action`` of
 the declared shape, each camera a (3, H, W) float image in [0, 1], ``timestamp ==
 frame_index / fps``, ``index`` running 0..N-1, a task text; per episode, the frames
-match ``length`` and the episode's ``dqaf/...`` columns are readable. Prints one line per
+match ``length``, the episode's ``dqaf/...`` columns are readable, and its statistics
+equal those LeRobot's ``get_feature_stats`` computes over its rows (``std`` up to
+LeRobot's float32 rounding of its variance). Prints one line per
 dataset and exits 1 on the first failure.
 """
 
@@ -46,6 +48,56 @@ def _backend() -> str:
     except Exception:  # torchcodec wheels need the system's FFmpeg libraries
         return "pyav"
     return "torchcodec"
+
+
+def _numpy(column):  # the column in its own dtype: float32 vectors, int64 indices
+    import pyarrow as pa
+
+    arr = column.combine_chunks()
+    if pa.types.is_fixed_size_list(arr.type) or pa.types.is_list(arr.type):
+        return arr.flatten().to_numpy().reshape(len(arr), -1)
+    return arr.to_numpy()
+
+
+def check_stats(root: Path) -> int:
+    """Each episode's vector statistics against LeRobot's ``get_feature_stats`` over the
+    episode's rows: min/max/mean/std/count equal (float32 rounding), the quantiles
+    within 2 of LeRobot's 5000 histogram bins. Returns the number of values compared."""
+    import numpy as np
+    import pyarrow.parquet as pq
+    from lerobot.datasets.compute_stats import get_feature_stats
+
+    tables = [pq.read_table(p) for p in sorted((root / "data").glob("*/*.parquet"))]
+    rows = [r for p in sorted((root / "meta" / "episodes").glob("*/*.parquet"))
+            for r in pq.read_table(p).to_pylist()]
+    compared = 0
+    for row in rows:
+        e = row["episode_index"]
+        for key in ("observation.state", "action", "timestamp", "frame_index", "index"):
+            parts = [t.filter(np.asarray(t["episode_index"].to_numpy() == e))[key]
+                     for t in tables]
+            values = np.concatenate([_numpy(c) for c in parts if len(c)])
+            ref = get_feature_stats(values, axis=0, keepdims=values.ndim == 1)
+            for stat in ("min", "max", "mean", "count"):
+                mine = np.asarray(row[f"stats/{key}/{stat}"], dtype=np.float64)
+                assert np.allclose(mine, np.asarray(ref[stat], dtype=np.float64), rtol=1e-5,
+                                   atol=1e-6), (e, key, stat, mine, ref[stat])
+                compared += mine.size
+            # LeRobot takes sqrt(E[x^2] - E[x]^2) in float32: its variance is off by
+            # float32 rounding of E[x^2]; ours is the float64 value
+            mine = np.asarray(row[f"stats/{key}/std"], dtype=np.float64)
+            mean_sq = np.mean(values.astype(np.float64) ** 2, axis=0)
+            assert np.all(np.abs(mine ** 2 - np.asarray(ref["std"], dtype=np.float64) ** 2)
+                          <= 1e-5 * (1.0 + mean_sq)), (e, key, "std", mine, ref["std"])
+            compared += mine.size
+            for q in ("q01", "q10", "q50", "q90", "q99"):
+                if f"stats/{key}/{q}" not in row:
+                    continue
+                mine = np.asarray(row[f"stats/{key}/{q}"], dtype=np.float64)
+                assert np.allclose(mine, np.asarray(ref[q], dtype=np.float64), rtol=1e-5,
+                                   atol=1e-6), (e, key, q, mine, ref[q])
+                compared += mine.size
+    return compared
 
 
 def check(root: Path) -> str:
@@ -88,9 +140,10 @@ def check(root: Path) -> str:
             if version == "v3.0":
                 assert "dqaf/score" in extra and "dqaf/decision" in extra, sorted(row)
         dt = time.perf_counter() - t0
+        compared = check_stats(loaded_root)
     return (f"{root}: {version} loaded by lerobot as v3.0 ({backend} video): "
             f"{ds.meta.total_episodes} episodes, {n} frames, {len(cams)} cameras read in "
-            f"{dt:.1f} s: OK")
+            f"{dt:.1f} s, {compared} statistics equal to lerobot's: OK")
 
 
 def main(argv: list[str]) -> int:

@@ -3,9 +3,11 @@
 
 - A vector feature (N, D) (or a scalar column (N,)): per dimension ``min``, ``max``,
   ``mean``, ``std`` (population, ``sqrt(mean(x^2) - mean(x)^2)`` clipped at 0) and
-  ``count = [N]``; for v3.0 also the quantiles ``q01, q10, q50, q90, q99``. LeRobot
-  estimates these from a 5000-bin histogram; here they are exact (``numpy.quantile``,
-  linear interpolation), so they agree with LeRobot's to within one bin.
+  ``count = [N]``; for v3.0 also the quantiles ``q01, q10, q50, q90, q99``, estimated
+  as LeRobot does (:func:`histogram_quantiles`): a 5000-bin histogram per dimension
+  over ``[min - 1e-10, max + 1e-10]`` (in the values' own dtype, so float32 data gets
+  float32 bounds), the quantile ``q`` found at ``q * N`` in the cumulative counts and
+  interpolated linearly within its bin.
 - An image/video feature: a sample of the episode's frames (:func:`sample_indices`:
   ``k = max(min(N, 100), min(int(N ** 0.75), 10000))`` frames evenly spread), each
   downsampled by an integer stride when its longer side is 300 px or more
@@ -45,9 +47,41 @@ def vector_stats(values: np.ndarray, quantiles: bool) -> Stats:
                   "std": np.sqrt(np.maximum(0.0, (x * x).mean(axis=0) - mean * mean)).tolist(),
                   "count": [int(x.shape[0])]}
     if quantiles:
-        qs = np.quantile(x, QUANTILES, axis=0)
+        raw = np.asarray(values)
+        qs = histogram_quantiles(raw[:, None] if raw.ndim == 1 else raw)
         for key, q in zip(QUANTILE_KEYS, qs, strict=True):
             out[key] = q.tolist()
+    return out
+
+
+BINS = 5000
+
+
+def _quantile(hist: np.ndarray, edges: np.ndarray, target: float) -> float:
+    cum = np.cumsum(hist)
+    i = int(np.searchsorted(cum, target))
+    if i == 0:
+        return float(edges[0])
+    if i >= len(cum):
+        return float(edges[-1])
+    before = float(cum[i - 1])
+    inside = float(cum[i]) - before
+    if inside == 0:
+        return float(edges[i])
+    return float(edges[i] + (target - before) / inside * (edges[i + 1] - edges[i]))
+
+
+def histogram_quantiles(x: np.ndarray) -> list[np.ndarray]:
+    """LeRobot's quantile estimates of (N, D) values, one (D,) array per quantile of
+    :data:`QUANTILES` (module docstring)."""
+    n = x.shape[0]
+    lo, hi = x.min(axis=0), x.max(axis=0)
+    out = [np.zeros(x.shape[1]) for _ in QUANTILES]
+    for d in range(x.shape[1]):
+        edges = np.linspace(lo[d] - 1e-10, hi[d] + 1e-10, BINS + 1)
+        hist, _ = np.histogram(x[:, d], bins=edges)
+        for k, q in enumerate(QUANTILES):
+            out[k][d] = _quantile(hist, edges, q * n)
     return out
 
 

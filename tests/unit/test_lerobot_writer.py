@@ -45,7 +45,11 @@ def test_vector_and_image_stats_follow_lerobot() -> None:
     st = vector_stats(x, quantiles=True)
     assert np.allclose(st["mean"], x.astype(np.float64).mean(axis=0))
     assert np.allclose(st["std"], x.astype(np.float64).std(axis=0))
-    assert st["count"] == [200] and np.allclose(st["q50"], np.median(x, axis=0))
+    assert st["count"] == [200]
+    # LeRobot's histogram estimate: the quantile lies among the order statistics near it
+    xs = np.sort(x, axis=0)
+    assert np.all((xs[98] <= np.asarray(st["q50"])) & (np.asarray(st["q50"]) <= xs[101]))
+    assert np.all(np.asarray(st["q01"]) < np.asarray(st["q10"]))
     assert "q01" not in vector_stats(x, quantiles=False)
     assert vector_stats(np.arange(5), False)["max"] == [4.0]
     # LeRobot's sample sizes: every frame up to 100, then N ** 0.75
