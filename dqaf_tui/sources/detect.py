@@ -12,6 +12,17 @@
   and following symbolic links without looping. An episode folder or dataset root is
   not searched further.
 
+Confinement: by default a symbolic link is followed only where it stays inside the
+folder given (its real path under the given path's real path); one leading out (a
+folder, an ``.mcap`` file, an episode's ``data.json`` or ``colors/``) is not read and
+becomes an episode whose ``load()`` says so (``follow_links=True``, the commands'
+``--follow-links``, follows them all). Errors never quote a file's content.
+
+Names: a folder or ``.mcap`` file whose name is not valid UTF-8 (bytes that the
+reports, the store and the terminal cannot hold) is not read either, if it holds
+episodes: it becomes one episode whose ``load()`` names it, its bad bytes escaped
+(``'ep\\udcff'``), with a printable id and path; the other episodes are read as usual.
+
 Nothing is read beyond what finding the episodes needs (LeRobot metadata); each
 :class:`EpisodeHandle` reads its episode on ``load()``. Heavy libraries (pyarrow, PyAV,
 mcap) are imported by the readers when an episode is read, not here.
@@ -78,11 +89,55 @@ def natural_key(name: str) -> list[int | str]:
     return [int(p) if p.isdigit() else p.lower() for p in re.split(r"(\d+)", name)]
 
 
-def _unitree(folder: Path, robot_hint: str | None) -> EpisodeHandle:
+def printable(path: Path | str) -> str:
+    """``path`` as text any UTF-8 output can hold: bytes that are not UTF-8 appear
+    escaped as in a repr (``ep\\udcff``); a valid path is unchanged."""
+    return str(path).encode("utf-8", "backslashreplace").decode("utf-8")
+
+
+def _undecodable(name: str) -> bool:
+    try:
+        name.encode("utf-8")
+    except UnicodeEncodeError:
+        return True
+    return False
+
+
+def _refused(path: Path, fmt: SourceFormat, reason: str) -> EpisodeHandle:
+    """A handle in place of what cannot be read (a name that is not UTF-8, a link out
+    of the folder given): printable id and path; ``load()`` raises ``reason``."""
+    shown = Path(printable(path))
+    err = EpisodeReadError(shown, reason)
+
+    def fail() -> Episode:
+        raise err
+
+    return EpisodeHandle(shown.name or str(shown), shown, fmt, fail)
+
+
+def _inside(path: Path | str, confine: Path | None) -> bool:
+    """``path``'s real location is under ``confine`` (always, without confinement)."""
+    if confine is None:
+        return True
+    real = os.path.realpath(path)
+    return real == str(confine) or real.startswith(str(confine).rstrip(os.sep) + os.sep)
+
+
+def _link_out(path: Path, confine: Path) -> str:
+    return (f"is a symbolic link out of {printable(confine)} (to "
+            f"{printable(os.path.realpath(path))}): not followed (--follow-links follows it)")
+
+
+def _unitree(folder: Path, robot_hint: str | None,
+             confine: Path | None = None) -> EpisodeHandle:
     def load() -> Episode:
         from dqaf_tui.sources.unitree_json import read_unitree_episode
 
-        return read_unitree_episode(folder, robot=robot_hint)
+        for part in (DATA_FILE, "colors"):
+            inner = folder / part
+            if confine is not None and os.path.lexists(inner) and not _inside(inner, confine):
+                raise EpisodeReadError(inner, _link_out(inner, confine))
+        return read_unitree_episode(folder, robot=robot_hint, unterminated=None)
 
     return EpisodeHandle(folder.name, folder, SourceFormat.UNITREE_JSON, load)
 
@@ -124,61 +179,99 @@ def _is_episode(path: Path) -> bool:
 
 
 def discover(path: Path | str, robot_hint: str | None = None,
-             mcap_topics: McapTopics | None = None) -> list[EpisodeHandle]:
+             mcap_topics: McapTopics | None = None,
+             follow_links: bool = False) -> list[EpisodeHandle]:
     """The episodes under ``path`` (see the module docstring), in a stable order.
 
     ``robot_hint`` (a profile name from the task file) and ``mcap_topics`` are passed
-    to the readers. Raises :class:`NoEpisodesFound` when nothing matches.
+    to the readers; ``follow_links`` follows symbolic links out of ``path`` too.
+    Raises :class:`NoEpisodesFound` when nothing matches.
     """
     path = Path(path)
+    if _undecodable(str(path)):
+        raise NoEpisodesFound(Path(printable(path)), f"{printable(path)}: the path is not "
+                              "valid UTF-8: not read (rename it)")
     if not path.exists():
         raise NoEpisodesFound(path, f"{path}: no such file or folder")
     if path.is_file():
         if path.suffix.lower() == MCAP_SUFFIX:
             return [_mcap(path, robot_hint, mcap_topics)]
         if path.name == DATA_FILE:
-            return [_unitree(path.parent, robot_hint)]
+            folder = path.parent
+            return [_unitree(folder, robot_hint,
+                             None if follow_links else Path(os.path.realpath(folder)))]
         raise NoEpisodesFound(path, f"{path}: not an episode (expected an .mcap file, a "
                                     "data.json, an episode folder or a LeRobot dataset)")
     found: list[EpisodeHandle] = []
-    _walk(path, robot_hint, mcap_topics, found, set())
+    walk = _Walk(robot_hint, mcap_topics,
+                 None if follow_links else Path(os.path.realpath(path)))
+    walk.folder(path, found)
     if not found:
         raise NoEpisodesFound(path)
     return found
 
 
-def _walk(folder: Path, robot_hint: str | None, topics: McapTopics | None,
-          found: list[EpisodeHandle], seen: set[tuple[int, int]]) -> None:
-    try:
-        st = folder.stat()
-    except OSError:
-        return
-    key = (st.st_dev, st.st_ino)
-    if key in seen:  # a symbolic link back up the tree, or a second link to one folder
-        return
-    seen.add(key)
-    if _is_episode(folder):
-        found.append(_unitree(folder, robot_hint))
-        return
-    if _is_dataset(folder):
-        found.extend(_lerobot(folder, robot_hint))
-        return
-    try:
-        with os.scandir(folder) as it:
-            entries = sorted((e for e in it if not e.name.startswith(".")),
-                             key=lambda e: natural_key(e.name))
-    except OSError:
-        return
-    for entry in entries:
+@dataclass
+class _Walk:
+    """One search of a folder tree (module docstring); ``confine``: the real path links
+    may not leave (None: follow every link)."""
+
+    robot_hint: str | None
+    topics: McapTopics | None
+    confine: Path | None
+    seen: set[tuple[int, int]] = field(default_factory=set)
+
+    def folder(self, folder: Path, found: list[EpisodeHandle]) -> None:
+        try:
+            st = folder.stat()
+        except OSError:
+            return
+        key = (st.st_dev, st.st_ino)
+        if key in self.seen:  # a symbolic link back up the tree, or a second link to one
+            return
+        self.seen.add(key)
+        if _is_episode(folder):
+            found.append(_unitree(folder, self.robot_hint, self.confine))
+            return
+        if _is_dataset(folder):
+            found.extend(_lerobot(folder, self.robot_hint))
+            return
+        try:
+            with os.scandir(folder) as it:
+                entries = sorted((e for e in it if not e.name.startswith(".")),
+                                 key=lambda e: natural_key(e.name))
+        except OSError:
+            return
+        for entry in entries:
+            self.entry(entry, found)
+
+    def entry(self, entry: os.DirEntry[str], found: list[EpisodeHandle]) -> None:
         try:
             is_dir = entry.is_dir()  # follows symbolic links
             is_file = not is_dir and entry.is_file()
+            is_link = entry.is_symlink()
         except OSError:
-            continue
-        if is_file and entry.name.lower().endswith(MCAP_SUFFIX):
-            found.append(_mcap(Path(entry.path), robot_hint, topics))
-        elif is_dir:
-            _walk(Path(entry.path), robot_hint, topics, found, seen)
+            return
+        path = Path(entry.path)
+        mcap = is_file and entry.name.lower().endswith(MCAP_SUFFIX)
+        if not (mcap or is_dir):
+            return
+        fmt = SourceFormat.MCAP if mcap else SourceFormat.UNITREE_JSON
+        if is_link and self.confine is not None and not _inside(path, self.confine):
+            found.append(_refused(path, fmt, _link_out(path, self.confine)))
+            return
+        if _undecodable(entry.name):
+            inner: list[EpisodeHandle] = []
+            if is_dir:
+                self.folder(path, inner)
+            if mcap or inner:
+                found.append(_refused(path, fmt, f"the name {entry.name!r} is not valid "
+                                                 "UTF-8: not read (rename it to assess it)"))
+            return
+        if mcap:
+            found.append(_mcap(path, self.robot_hint, self.topics))
+        else:
+            self.folder(path, found)
 
 
 def discover_one(ref: Path | str, robot_hint: str | None = None) -> EpisodeHandle:

@@ -18,6 +18,13 @@ frame that is malformed in the middle of the file is skipped up to the next fram
 separator and reported in ``problems``; a malformed document structure (not an
 object, ``data`` not an array, a broken header value) stops the scan (``broken``).
 Invalid UTF-8 is replaced by U+FFFD and reported.
+
+Bounds: a poll reads at most ``chunk_bytes`` (``behind`` says whether more is there
+already), so that a large file is parsed piece by piece instead of read whole; a file
+larger than ``max_bytes`` raises :class:`TooBig` before anything is read; a value left
+incomplete for more than :data:`MAX_PENDING_CHARS` (an unterminated string that keeps
+growing) stops the scan, so the buffer never holds more than that. Problems describe
+where and what is wrong, never quoting the file's text.
 """
 
 from __future__ import annotations
@@ -37,6 +44,24 @@ _DECODER = json.JSONDecoder()
 #: What may follow the position of a decode error when the value is only cut short.
 _LITERALS = ("NaN", "Infinity", "-Infinity", "true", "false", "null")
 _NUMBER_TAIL = re.compile(r"[-+.eE0-9]*\Z")
+#: Characters a value may run to before it is complete: a recorder frame is a few kB.
+MAX_PENDING_CHARS = 16 * 1024 * 1024
+#: Bytes read by one poll at most (:attr:`DataJsonTail.behind` tells of the rest).
+CHUNK_BYTES = 16 * 1024 * 1024
+_KEY = re.compile(r"[A-Za-z_][A-Za-z0-9_.-]{0,39}\Z")
+
+
+class TooBig(ValueError):
+    """The file is larger than the tail may read: ``size`` bytes, over ``limit``."""
+
+    def __init__(self, size: int, limit: int) -> None:
+        self.size, self.limit = size, limit
+        super().__init__(f"data.json is {size} bytes, more than {limit}")
+
+
+def _name(key: str) -> str:
+    """A header key as it may be quoted in a message: a recorder-like name, else not."""
+    return repr(key) if _KEY.match(key) else "(a key that is no recorder name)"
 
 
 @dataclass
@@ -59,6 +84,9 @@ class DataJsonTail:
     """Incrementally parse a ``data.json`` that may still be growing."""
 
     path: Path
+    max_bytes: int | None = None
+    """A file larger than this raises :class:`TooBig` (None: no limit)."""
+    chunk_bytes: int = CHUNK_BYTES
     header: dict[str, Any] = field(default_factory=dict)
     problems: list[str] = field(default_factory=list)
     frames_read: int = 0
@@ -67,6 +95,7 @@ class DataJsonTail:
     _raw: bytes = b""            # trailing bytes of an incomplete UTF-8 character
     _state: TailState = field(default_factory=TailState)
     _last_idx: Any = None
+    _size: int = 0
 
     @property
     def terminated(self) -> bool:
@@ -84,22 +113,33 @@ class DataJsonTail:
         0 while skipping a malformed frame (already in ``problems``)."""
         return 0 if self._state.resync else len(self._buf.strip())
 
-    def poll(self) -> list[dict[str, Any]]:
-        """Read what was appended since the last call; return the newly complete frames.
+    @property
+    def behind(self) -> bool:
+        """The last poll left bytes that were already in the file (poll again)."""
+        return not (self._state.terminated or self._state.broken) \
+            and self.bytes_read < self._size
 
-        Raises ``OSError`` when the file cannot be read.
+    def poll(self) -> list[dict[str, Any]]:
+        """Read what was appended since the last call, up to ``chunk_bytes``; return the
+        newly complete frames.
+
+        Raises ``OSError`` when the file cannot be read, :class:`TooBig` when it is
+        larger than ``max_bytes``.
         """
         if self._state.terminated or self._state.broken:
             return []
         with open(self.path, "rb") as f:
             size = os.fstat(f.fileno()).st_size
+            if self.max_bytes is not None and size > self.max_bytes:
+                raise TooBig(size, self.max_bytes)
             if size < self.bytes_read:
                 self._problem("data.json became shorter while being read (rewritten?); "
                               "reading stopped")
                 self._state.broken = True
                 return []
             f.seek(self.bytes_read)
-            chunk = f.read()
+            chunk = f.read(min(self.chunk_bytes, size - self.bytes_read))
+            self._size = max(size, self.bytes_read + len(chunk))
         return self.feed(chunk)
 
     def feed(self, chunk: bytes) -> list[dict[str, Any]]:
@@ -144,8 +184,8 @@ class DataJsonTail:
                     None if st.column is None else st.column + pos - start)
             if not st.in_object:
                 if buf[pos] != "{":
-                    self._stop("data.json is not a JSON object "
-                               f"(starts with {buf[pos:pos + 12]!r})")
+                    self._stop("data.json is not a JSON object (its first character "
+                               "is not '{')")
                     break
                 st.in_object, pos = True, pos + 1
             elif st.resync:
@@ -161,6 +201,11 @@ class DataJsonTail:
                 pos = nxt
             st.column = None
         self._buf = buf[pos:]
+        if len(self._buf) > MAX_PENDING_CHARS and not (st.resync or st.broken):
+            self._stop(f"data.json holds a value of more than {MAX_PENDING_CHARS // 2**20} "
+                       f"MiB {self._where()} that does not end (no recorder frame is that "
+                       "long); reading stopped")
+            self._buf = ""
         return out
 
     def _data_value(self, buf: str, pos: int, out: list[dict[str, Any]]) -> int | None:
@@ -193,7 +238,10 @@ class DataJsonTail:
     def _where(self) -> str:
         if self.frames_read == 0:
             return "at the start of the data array"
-        return f"after the frame with idx {self._last_idx!r}"
+        idx = self._last_idx
+        if type(idx) is int:
+            return f"after the frame with idx {idx}"
+        return f"after frame {self.frames_read} of the data array"
 
     def _decode_frame(self, buf: str, pos: int) -> tuple[Any, int | None]:
         """(value, end); (None, None) when incomplete; (reason, -1) when malformed."""
@@ -242,11 +290,12 @@ class DataJsonTail:
             except json.JSONDecodeError as e:
                 if _cut_short(buf, e):
                     return None
-                self._stop(f"the header value {key!r} is malformed ({e.msg})")
+                self._stop(f"the header value {_name(key)} is malformed ({e.msg})")
                 return pos
             except (RecursionError, ValueError) as e:
                 why = "nested too deeply" if isinstance(e, RecursionError) else str(e)
-                self._stop(f"the header value {key!r} is malformed ({why.split(':')[0]})")
+                self._stop(f"the header value {_name(key)} is malformed "
+                           f"({why.split(':')[0]})")
                 return pos
             if end == len(buf) and isinstance(value, int | float):
                 return None
@@ -261,7 +310,8 @@ class DataJsonTail:
                 self._problem("data.json has no 'data' array")
             return pos + 1
         if c != '"':
-            self._stop(f"unexpected character {c!r} at the top level of data.json")
+            shown = f" {c!r}" if c.isascii() and c.isprintable() else ""  # one character
+            self._stop(f"unexpected character{shown} at the top level of data.json")
             return pos
         try:
             key, end = _DECODER.raw_decode(buf, pos)
@@ -276,7 +326,7 @@ class DataJsonTail:
         if j >= len(buf):
             return None
         if buf[j] != ":":
-            self._stop(f"the top-level key {key!r} is not followed by ':'")
+            self._stop(f"the top-level key {_name(str(key))} is not followed by ':'")
             return pos
         st.expect_value = str(key)
         return j + 1

@@ -26,7 +26,6 @@ The recording is never written to.
 from __future__ import annotations
 
 import os
-import stat
 from collections import Counter
 from dataclasses import dataclass, field
 from itertools import chain, compress
@@ -46,12 +45,21 @@ from dqaf_tui.episode import (
 )
 from dqaf_tui.errors import EpisodeReadError
 from dqaf_tui.robots import HANDS, PART_ORDER, BodyPart, RobotProfile, profile_for_ee_length
+from dqaf_tui.sources.data_file import (
+    DATA_FILE as DATA_FILE,  # re-exported: the readers' name of the file
+)
+from dqaf_tui.sources.data_file import (
+    MAX_DATA_BYTES,
+    check_folder,
+    read_capped,
+    too_big,
+)
 from dqaf_tui.sources.frames import JpegFrames
 from dqaf_tui.sources.gc_pause import paused_gc
-from dqaf_tui.sources.json_tail import DataJsonTail
+from dqaf_tui.sources.json_tail import DataJsonTail, TooBig
+from dqaf_tui.sources.recorder_activity import RECENT_WRITE_S, still_written
 from dqaf_tui.sources.unitree_typed import TypedColumns, decode_typed
 
-DATA_FILE = "data.json"
 _KEYS = {BodyPart.LEFT_ARM: ("left_arm",), BodyPart.RIGHT_ARM: ("right_arm",),
          BodyPart.LEFT_HAND: ("left_ee", "left_hand"),
          BodyPart.RIGHT_HAND: ("right_ee", "right_hand")}
@@ -61,8 +69,6 @@ _ABSENT = object()
 #: Frames looked at to tell the hand type from the recorded end-effector length.
 _ROBOT_SAMPLE = 50
 DEFAULT_FPS = 30.0
-
-
 def is_unitree_episode(path: Path | str) -> bool:
     """A folder holding a ``data.json`` file."""
     try:
@@ -289,7 +295,9 @@ def _fps(header: dict[str, Any], notes: list[str]) -> float:
     fps: Any = image.get("fps") if isinstance(image, dict) else None  # a JSON value
     if type(fps) in _NUMBER and plausible_fps(fps):
         return float(fps)
-    notes.append(f"info.image.fps missing, invalid or implausible ({fps!r}; a rate lies in "
+    shown = repr(fps) if type(fps) in _NUMBER else "missing" if fps is None \
+        else f"a JSON {type(fps).__name__}"  # a number, never the file's text
+    notes.append(f"info.image.fps missing, invalid or implausible ({shown}; a rate lies in "
                  f"{PLAUSIBLE_FPS[0]:g}-{PLAUSIBLE_FPS[1]:g} Hz): {DEFAULT_FPS:g} Hz assumed")
     return DEFAULT_FPS
 
@@ -347,43 +355,23 @@ def _camera_sources(folder: Path, rows: FrameRows, t: np.ndarray,
             for cam, (ts, names) in sorted(per_cam.items())}
 
 
-def _mode(path: Path, missing: EpisodeReadError) -> int:
-    try:
-        return path.stat().st_mode
-    except FileNotFoundError:
-        raise missing from None
-    except OSError as e:  # a symlink loop, a folder that cannot be searched
-        raise EpisodeReadError(path, f"cannot be opened ({e.strerror or e})") from None
-
-
-def _check_folder(folder: Path) -> Path:
-    """The folder's data.json, or an EpisodeReadError saying why there is none."""
-    if not stat.S_ISDIR(_mode(folder, EpisodeReadError(folder, "no such episode folder"))):
-        raise EpisodeReadError(folder, "is not a folder")
-    data = folder / DATA_FILE
-    mode = _mode(data, EpisodeReadError(folder, "holds no data.json (not an episode, or a "
-                                                "pre-v1.3 recording still being recorded)"))
-    if stat.S_ISDIR(mode):
-        raise EpisodeReadError(data, "is a directory, not a file")
-    if not stat.S_ISREG(mode):
-        raise EpisodeReadError(data, "is not a regular file")
-    return data
-
-
 def read_unitree_episode(folder: Path | str, robot: str | None = None,
-                         unterminated: EpisodeState = EpisodeState.ABORTED) -> Episode:
+                         unterminated: EpisodeState | None = EpisodeState.ABORTED,
+                         max_bytes: int = MAX_DATA_BYTES) -> Episode:
     """Read one episode folder.
 
     ``robot`` is a profile name hint (from the task file). A file that does not end
     the document is read up to its last complete frame and gets status
-    ``unterminated`` (``aborted`` by default; the watcher asks for ``recording``).
+    ``unterminated`` (``aborted`` by default; the watcher asks for ``recording``;
+    None: ``recording`` if the recorder wrote in the last ``RECENT_WRITE_S``, else
+    ``aborted``: ``recorder_activity.still_written``). A data.json larger than
+    ``max_bytes`` is refused unread (``data_file.MAX_DATA_BYTES``).
     """
     folder = Path(folder)
-    data = _check_folder(folder)
-    try:
-        raw = data.read_bytes()
-    except OSError as e:
-        raise EpisodeReadError(data, f"cannot be read ({e.strerror or e})") from None
+    data = check_folder(folder)
+    raw = read_capped(data, max_bytes)
+    if unterminated is None:
+        unterminated = EpisodeState.RECORDING if still_written(folder) else EpisodeState.ABORTED
     if not raw.strip():
         raise EpisodeReadError(data, "is empty")
     with paused_gc():
@@ -403,7 +391,8 @@ def read_unitree_episode(folder: Path | str, robot: str | None = None,
     ep = _build(folder, tail.header, rows,
                 EpisodeState.COMPLETE if tail.terminated else unterminated, tail.problems)
     if not tail.terminated:
-        cause = "recorder killed" if unterminated is EpisodeState.ABORTED else "still recording"
+        cause = ("recorder killed" if unterminated is EpisodeState.ABORTED
+                 else f"still recording: written in the last {RECENT_WRITE_S:g} s")
         ep.warn(f"data.json is unterminated: read {ep.n_frames} complete frames ({cause})")
         if tail.pending_chars:
             ep.warn(f"data.json ends with {tail.pending_chars} characters that do not "
@@ -421,18 +410,28 @@ class UnitreeLiveReader:
 
     def __init__(self, folder: Path | str, robot: str | None = None) -> None:
         self.folder = Path(folder)
-        data = _check_folder(self.folder)
-        self.tail = DataJsonTail(data)
+        data = check_folder(self.folder)
+        self.tail = DataJsonTail(data, max_bytes=MAX_DATA_BYTES)
         self.rows = FrameRows(robot_hint=robot, path=data)
 
     def poll(self) -> int:
+        """Read what was appended, chunk by chunk (the frames of each converted before
+        the next is read, so memory holds one chunk of text at a time). Raises
+        :class:`EpisodeReadError` when the file cannot be read or is larger than
+        :data:`MAX_DATA_BYTES`."""
+        added = 0
         with paused_gc():
-            try:
-                frames = self.tail.poll()
-            except OSError as e:
-                raise EpisodeReadError(self.tail.path,
-                                       f"cannot be read ({e.strerror or e})") from None
-            return self.rows.add(frames)
+            while True:
+                try:
+                    frames = self.tail.poll()
+                except OSError as e:
+                    raise EpisodeReadError(self.tail.path,
+                                           f"cannot be read ({e.strerror or e})") from None
+                except TooBig as e:
+                    raise EpisodeReadError(self.tail.path, too_big(e.size, e.limit)) from None
+                added += self.rows.add(frames)
+                if not self.tail.behind:
+                    return added
 
     @property
     def terminated(self) -> bool:

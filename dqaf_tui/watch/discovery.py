@@ -6,7 +6,9 @@ in silence), or an
 ``episode_*`` folder holding only ``colors/`` (a pre-v1.3 recorder writes JPEGs while
 recording and ``data.json`` at the end). Hidden folders (``.dqaf`` state, editor
 files) are skipped, symbolic links are not followed (no loops), and an episode's own
-sub-folders are not searched further.
+sub-folders are not searched further. A folder whose name is not valid UTF-8 (bytes the
+store, the reports and the terminal cannot hold) is skipped and said once, by name
+with its bad bytes escaped (:func:`undecodable`): the others are watched as usual.
 
 The key of an episode is its path relative to the recordings root, POSIX style
 (``pick cube/episode_0003``): unique in the tree and stable across restarts.
@@ -14,12 +16,40 @@ The key of an episode is its path relative to the recordings root, POSIX style
 
 from __future__ import annotations
 
+import logging
 import os
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 DATA_FILE = "data.json"
 EPISODE_SUBDIRS = ("colors", "depths", "audios")
+
+logger = logging.getLogger(__name__)
+_told: set[str] = set()  # skipped folders already logged by this process
+
+
+def undecodable(name: str) -> bool:
+    """True for a file name holding bytes that are not UTF-8 (Python decodes them to
+    lone surrogates, which no UTF-8 text can hold)."""
+    try:
+        name.encode("utf-8")
+    except UnicodeEncodeError:
+        return True
+    return False
+
+
+def skip_message(parent: Path | str, name: str) -> str:
+    """What is said of a skipped folder: its name's repr shows the bad bytes escaped
+    (``'ep\\udcff'``)."""
+    where = os.fsencode(parent).decode("utf-8", "backslashreplace")
+    return (f"{where}: folder name {name!r} is not valid UTF-8: skipped (rename it to "
+            "assess it)")
+
+
+def _log_once(message: str) -> None:
+    if message not in _told:
+        _told.add(message)
+        logger.warning("%s", message)
 
 
 def is_episode_dir(path: Path) -> bool:
@@ -30,11 +60,16 @@ def is_episode_dir(path: Path) -> bool:
     return path.name.startswith("episode_") and (path / "colors").is_dir()
 
 
-def scan(root: Path) -> Iterator[Path]:
-    """Every episode folder under ``root`` (``root`` itself included), sorted by path."""
+def scan(root: Path, on_skip: Callable[[str], None] | None = None) -> Iterator[Path]:
+    """Every episode folder under ``root`` (``root`` itself included), sorted by path.
+
+    A folder whose name is not UTF-8 is not searched: ``on_skip`` gets the message
+    saying so (:func:`skip_message`) at every scan, so that the caller says it once;
+    without ``on_skip`` it is logged once per process."""
     if is_episode_dir(root):
         yield root
         return
+    skipped = on_skip or _log_once
     for dirpath, dirnames, filenames in os.walk(root, followlinks=False):
         d = Path(dirpath)
         if (DATA_FILE in filenames or DATA_FILE in dirnames
@@ -43,18 +78,23 @@ def scan(root: Path) -> Iterator[Path]:
                 yield d
             dirnames[:] = []
             continue
-        dirnames[:] = sorted(n for n in dirnames if not n.startswith("."))
+        for name in dirnames:
+            if undecodable(name) and not name.startswith("."):
+                skipped(skip_message(d, name))
+        dirnames[:] = sorted(n for n in dirnames
+                             if not n.startswith(".") and not undecodable(n))
 
 
 def episode_dir_of(root: Path, changed: Path) -> Path | None:
     """The episode folder a changed path belongs to, if any: the nearest folder at or
     above it (up to ``root``) that is an episode folder (``.../episode_X/colors/f.jpg``
-    -> ``.../episode_X``). Paths inside hidden folders belong to none."""
+    -> ``.../episode_X``). Paths inside hidden folders, or below a name that is not
+    UTF-8 (see :func:`scan`), belong to none."""
     try:
         rel = changed.relative_to(root)
     except ValueError:
         return None
-    if any(part.startswith(".") for part in rel.parts):
+    if any(part.startswith(".") or undecodable(part) for part in rel.parts):
         return None
     p = changed
     while True:

@@ -9,6 +9,7 @@ asked, watchdog's polling observer takes over.
 from __future__ import annotations
 
 import logging
+import os
 from collections.abc import Callable
 from pathlib import Path
 
@@ -27,7 +28,7 @@ class _Handler(FileSystemEventHandler):
             return
         for p in (event.src_path, getattr(event, "dest_path", "")):
             if p:
-                self.callback(Path(p if isinstance(p, str) else p.decode()))
+                self.callback(Path(os.fsdecode(p)))  # bytes not UTF-8 kept as surrogates
 
 
 def start_observer(root: Path, callback: Callable[[Path], None], use_polling: bool = False,
