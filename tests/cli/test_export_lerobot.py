@@ -125,7 +125,9 @@ def test_raw_sample_accepted_trimmed(tmp_path: Path) -> None:
     # a second run gives the same bytes (parquet, metadata, manifest and video)
     again = tmp_path / "again"
     assert run("export", SAMPLE, "--state-dir", state, "--no-vlm", "--accepted",
-               "--trim-idle", "--lerobot", again) == 0
+               "--trim-idle", "--lerobot", again, "--out", tmp_path / "kept.jsonl") == 0
+    listed = [json.loads(x)["key"] for x in (tmp_path / "kept.jsonl").read_text().splitlines()]
+    assert sorted(listed) == ["episode_0002", "episode_0004", "episode_0007"]
     files = sorted(p.relative_to(out) for p in out.rglob("*") if p.is_file())
     assert files == sorted(p.relative_to(again) for p in again.rglob("*") if p.is_file())
     assert any(f.suffix == ".mp4" for f in files)
