@@ -62,7 +62,7 @@ from dqaf_tui.events import (
 from dqaf_tui.fingerprint import fingerprint
 from dqaf_tui.session import Session, describe_backends
 from dqaf_tui.sources.recorder_activity import last_change_wall
-from dqaf_tui.store import Store, StoreError, episode_key
+from dqaf_tui.store import Store, StoreError, UnknownEpisode, episode_key
 from dqaf_tui.watch.discovery import episode_dir_of, scan
 from dqaf_tui.watch.live import LiveAssessment
 from dqaf_tui.watch.observer import start_observer
@@ -174,9 +174,13 @@ class Engine:
     # --- the store's writes ---------------------------------------------------------
 
     def _best_effort(self, what: str, fn: Callable[[], T]) -> T | None:
-        """``fn()`` (a store write); on a store failure, report it and return None."""
+        """``fn()`` (a store write); on a store failure, report it and return None. An
+        episode the store does not hold yet (its first write failed) is no failure: its
+        row is written with its assessment."""
         try:
             out = fn()
+        except UnknownEpisode:
+            return None
         except (sqlite3.OperationalError, StoreError) as e:
             if self._stop.is_set():
                 return None
