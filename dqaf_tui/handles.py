@@ -49,20 +49,24 @@ class FailedHandle:
 
 
 def discover_all(paths: Sequence[Path], session: Session,
-                 episodes: EpisodeSelection | None = None
+                 episodes: EpisodeSelection | None = None, *, follow_links: bool = False,
                  ) -> Iterator[EpisodeHandle | FailedHandle]:
     """Episode handles of every path in order; a path without episodes yields a
-    handle whose ``load`` raises the error that lists what was looked for.
-    ``episodes`` (``--episodes``) filters each path's handles (``select_episodes``);
-    a selection the path cannot satisfy raises :class:`UsageError`."""
-    from dqaf_tui.sources.detect import discover
+    handle whose ``load`` raises the error that lists what was looked for (its id and
+    path printable: ``sources.detect.printable``). ``episodes`` (``--episodes``)
+    filters each path's handles (``select_episodes``); a selection the path cannot
+    satisfy raises :class:`UsageError`. ``follow_links`` (``--follow-links``) follows
+    symbolic links out of each path (``sources.detect``: by default they are not)."""
+    from dqaf_tui.sources.detect import discover, printable
 
     for path in paths:
         try:
             task, _ = session.task_for(path)
             topics = task.mcap
-            found = discover(path, robot_hint=task.robot, mcap_topics=topics)
+            found = discover(path, robot_hint=task.robot, mcap_topics=topics,
+                             follow_links=follow_links)
         except DqafError as e:
-            yield FailedHandle(id=path.name or str(path), path=path, error=e)
+            shown = Path(printable(path))
+            yield FailedHandle(id=shown.name or str(shown), path=shown, error=e)
             continue
         yield from select_episodes(found, episodes, path)

@@ -65,7 +65,10 @@ class EpisodeHandle:
 
     ``load()`` returns an :class:`Episode` or raises :class:`EpisodeReadError` (never
     another exception for bad input). ``index``: the ``episode_index`` of an episode of
-    a LeRobot dataset (``path`` is the dataset root), else None.
+    a LeRobot dataset (``path`` is the dataset root), else None. ``refused``: set when
+    discovery already knows the episode is not to be read (a name that is not UTF-8, a
+    link out of the folder given): ``load()`` raises it, and ``path`` (printable) may
+    not exist as such, so a caller should not look at the files before loading.
     """
 
     id: str
@@ -73,6 +76,7 @@ class EpisodeHandle:
     format: SourceFormat
     _loader: Callable[[], Episode] = field(repr=False, compare=False)
     index: int | None = None
+    refused: EpisodeReadError | None = field(default=None, compare=False)
 
     def load(self) -> Episode:
         try:
@@ -112,7 +116,7 @@ def _refused(path: Path, fmt: SourceFormat, reason: str) -> EpisodeHandle:
     def fail() -> Episode:
         raise err
 
-    return EpisodeHandle(shown.name or str(shown), shown, fmt, fail)
+    return EpisodeHandle(shown.name or str(shown), shown, fmt, fail, refused=err)
 
 
 def _inside(path: Path | str, confine: Path | None) -> bool:

@@ -16,6 +16,8 @@ from typing import Any
 
 import pytest
 
+from dqaf_tui.store import Store
+
 pytestmark = pytest.mark.slow
 
 SAMPLE = Path(__file__).resolve().parents[2] / "sample_episodes" / "pick_can"
@@ -64,3 +66,97 @@ def test_a_second_watcher_on_one_state_folder_is_refused(tree: Path, tmp_path: P
     again = dqaf("watch", tree, "--headless", "--no-vlm", "--state-dir", state,
                  "--exit-when-idle", "1", timeout=120)
     assert again.returncode == 0, again.stderr
+
+
+# ---- a folder name that is not UTF-8 ------------------------------------------------
+def _bad_folder(tree: Path, name: bytes = b"ep\xff") -> Path:
+    bad = Path(os.fsdecode(os.fsencode(tree) + b"/" + name))
+    bad.mkdir()
+    shutil.copy2(tree / "episode_0001" / "data.json", bad / "data.json")
+    return bad
+
+
+def test_analyze_export_and_report_skip_a_name_that_is_not_utf8(tree: Path) -> None:
+    _bad_folder(tree)
+    named = "the name 'ep\\udcff' is not valid UTF-8: not read (rename it to assess it)"
+    out = dqaf("analyze", tree, "--json", "--no-vlm")
+    assert out.returncode == 1 and "Traceback" not in out.stderr
+    lines = events(out.stdout)
+    assert [r["episode"]["id"] for r in lines] == ["episode_0001", "episode_0002",
+                                                  "episode_0003", "ep\\udcff"]
+    assert named in lines[3]["error"] and all("error" not in r for r in lines[:3])
+    for command in (["export"], ["report", "--json"]):
+        out = dqaf(*command, tree, "--no-vlm")
+        assert out.returncode == 1 and "Traceback" not in out.stderr, out.stderr
+        assert out.stderr.count("ep\\udcff") == 1, out.stderr  # one named error
+    export = dqaf("export", tree, "--no-vlm")
+    assert {json.loads(line)["key"] for line in export.stdout.splitlines()} == {
+        "episode_0001", "episode_0002", "episode_0003"}
+
+
+def test_watch_skips_a_name_that_is_not_utf8_at_start_and_while_watching(
+        tree: Path, tmp_path: Path) -> None:
+    _bad_folder(tree)
+    state = tmp_path / "state"
+    watcher = subprocess.Popen(
+        [sys.executable, "-m", "dqaf_tui", "watch", str(tree), "--headless", "--no-vlm",
+         "--state-dir", str(state), "--exit-when-idle", "4", "--quiet-seconds", "1"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    assert watcher.stdout is not None
+    seen = [json.loads(watcher.stdout.readline())]
+    _bad_folder(tree, b"ep2\xfe")  # appears while watching
+    rest, err = watcher.communicate(timeout=180)
+    seen += events(rest)
+    assert watcher.returncode == 0 and "Traceback" not in err, err
+    assessed = {e["episode"] for e in seen if e["event"] == "assessed"}
+    assert assessed == {"episode_0001", "episode_0002", "episode_0003"}
+    assert not [e for e in seen if e["event"] == "error" and "watch loop" in e["message"]]
+    log = (state / "dqaf.log").read_text(errors="backslashreplace")
+    assert log.count("folder name 'ep\\udcff' is not valid UTF-8") == 1
+    assert "Traceback" not in log
+
+
+# ---- a renamed task folder ----------------------------------------------------------
+def test_decisions_follow_a_renamed_folder_and_nothing_is_assessed_again(
+        tree: Path, tmp_path: Path) -> None:
+    root = tmp_path / "R"
+    shutil.move(tree, root / "task")
+    first = dqaf("export", root, "--no-vlm")
+    assert first.returncode == 0, first.stderr
+    with Store.open(root / ".dqaf") as store:
+        for key in ("task/episode_0001", "task/episode_0002", "task/episode_0003"):
+            store.record_decision(key, "accept", "ana", feedback_shown=True)
+        assessments = [len(store.assessment_history(e.key)) for e in store.episodes()]
+    (root / "task").rename(root / "task renamed")
+    out = dqaf("export", root, "--accepted", "--no-vlm")
+    assert out.returncode == 0, out.stderr
+    rows = [json.loads(line) for line in out.stdout.splitlines()]
+    assert sorted(r["key"] for r in rows) == ["task renamed/episode_0001",
+                                              "task renamed/episode_0002",
+                                              "task renamed/episode_0003"]
+    assert all(r["decision"] == "accept" and r["decision_stale"] is False for r in rows)
+    assert all(r["path"].startswith(str(root / "task renamed")) for r in rows)
+    with Store.open(root / ".dqaf") as store:
+        assert len(store.episodes()) == 3  # the old keys are gone, not orphaned
+        assert [len(store.assessment_history(e.key)) for e in store.episodes()] == assessments
+
+
+# ---- symbolic links out of DIR ------------------------------------------------------
+def test_links_out_of_dir_are_not_followed_and_no_content_is_echoed(
+        tree: Path, tmp_path: Path) -> None:
+    outside = tmp_path / "outside"
+    shutil.copytree(tree / "episode_0003", outside / "episode_0099")
+    (tree / "ext_dir").symlink_to(outside, target_is_directory=True)
+    secret = tmp_path / "passwd"
+    secret.write_text("root:x:0:0:root:/root:/bin/bash\n" * 50)
+    (tree / "episode_0002" / "data.json").unlink()
+    (tree / "episode_0002" / "data.json").symlink_to(secret)
+    out = dqaf("analyze", tree, "--json", "--no-vlm")
+    assert out.returncode == 1
+    lines = events(out.stdout)
+    assert [r["episode"]["id"] for r in lines] == ["episode_0001", "episode_0002",
+                                                  "episode_0003", "ext_dir"]
+    assert "symbolic link out of" in lines[1]["error"] and "ext_dir" in lines[3]["error"]
+    assert "root:x" not in out.stdout + out.stderr
+    export = dqaf("export", tree, "--no-vlm")
+    assert "episode_0099" not in export.stdout and "root:x" not in export.stderr

@@ -41,6 +41,7 @@ def test_a_folder_name_that_is_not_utf8_is_one_named_error(tmp_path: Path) -> No
         str(h.path).encode("utf-8")  # printable: JSON, SQLite and terminals take it
     with pytest.raises(EpisodeReadError, match=r"the name 'ep\\udcff' is not valid UTF-8"):
         handles[2].load()
+    assert handles[2].refused is not None and handles[0].refused is None
     assert handles[0].load().n_frames == handles[1].load().n_frames == 8
 
 
