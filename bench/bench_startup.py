@@ -9,7 +9,8 @@ episode (``sample_episodes/pick_can/episode_0001``) and ``analyze`` of one LeRob
 episode without and with a video (episodes 0 and 1 of ``../shared/data/
 g1_inspire_pick_bottle``, when present), all ``--json --no-vlm``:
 
-- the wall time of the whole process (median of ``--runs``);
+- the wall time of the whole process (median of ``--runs``, after a warm-up run; with
+  compiled modules cached, as an installed program has them);
 - ``python -X importtime`` (the quietest of 3 runs): the total import time and the
   heaviest top-level packages (the sum of their modules' own import times), in ms.
 
@@ -75,6 +76,8 @@ NEUTRAL_CWD = Path(tempfile.gettempdir())
 def run_env(tree: Path | None) -> dict[str, str]:
     """The environment of a measured run: the package of ``tree`` first when given."""
     env = dict(os.environ)
+    # compiled modules cached, as an installed program has them
+    env.pop("PYTHONDONTWRITEBYTECODE", None)
     if tree is not None:
         env["PYTHONPATH"] = str(tree) + os.pathsep + env.get("PYTHONPATH", "")
     return env

@@ -13,15 +13,17 @@
 2. Makes Forge's own virtual environment when it is missing (``python3 -m venv DIR``,
    then ``pip install forge-robotics pyarrow pandas``: its LeRobot reader needs
    pyarrow and pandas, which its base install lacks).
-3. Runs, as whole processes, alternating, ``--runs`` times each (the median is
-   printed):
+3. Runs, as whole processes, once each to warm up (compiled modules cached, as an
+   installed program has them; files in the page cache), then alternating, ``--runs``
+   times each (the median is printed):
 
    - ``forge quality DATASET --export report.json``;
    - ``dqaf-tui analyze DATASET --json --no-vlm --jobs 1`` (one process);
    - ``dqaf-tui analyze DATASET --json --no-vlm`` (default worker processes);
 
-   and prints the wall times, episodes per second and the ratios Forge / dqaf-tui
-   (target: at least 5x in one process). Both must have assessed every episode.
+   and prints the wall times, episodes per second, the CPU seconds (user + system:
+   the figure to read on a busy machine) and the ratios Forge / dqaf-tui (target: at
+   least 5x in one process). Both must have assessed every episode.
 """
 
 from __future__ import annotations
@@ -29,6 +31,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import resource
 import shutil
 import statistics
 import subprocess
@@ -112,15 +115,28 @@ def ensure_forge(venv: Path) -> Path:
     return forge
 
 
-def timed(cmd: list[str], cwd: Path) -> tuple[float, bytes]:
-    """Wall seconds of one whole process, and its stdout; fails loudly."""
+def program_env() -> dict[str, str]:
+    """The environment of an installed program: its compiled modules are cached (pip
+    compiles them at install; ``PYTHONDONTWRITEBYTECODE``, set on some machines, would
+    make every run of the project's editable install compile them again)."""
+    env = dict(os.environ)
+    env.pop("PYTHONDONTWRITEBYTECODE", None)
+    return env
+
+
+def timed(cmd: list[str], cwd: Path) -> tuple[float, float, bytes]:
+    """Wall seconds of one whole process, the CPU seconds (user + system) of it and its
+    children, and its stdout; fails loudly."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
-    p = subprocess.run(cmd, cwd=cwd, capture_output=True)
+    p = subprocess.run(cmd, cwd=cwd, capture_output=True, env=program_env())
     wall = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
     if p.returncode != 0:
         raise SystemExit(f"{cmd[0]} failed ({p.returncode}): "
                          f"{p.stderr.decode(errors='replace')[-2000:]}")
-    return wall, p.stdout
+    return wall, cpu, p.stdout
 
 
 def forge_episodes(report: Path) -> int:
@@ -161,10 +177,14 @@ def main(argv: list[str] | None = None) -> int:
             "dqaf-tui (default jobs)": [str(dqaf), "analyze", str(ds), "--json", "--no-vlm"],
         }
         walls: dict[str, list[float]] = {k: [] for k in cmds}
+        cpus: dict[str, list[float]] = {k: [] for k in cmds}
+        for cmd in cmds.values():  # warm-up: compiled modules and file cache, both sides
+            timed(cmd, tmp)
         for _ in range(a.runs):
             for name, cmd in cmds.items():
-                wall, out = timed(cmd, tmp)
+                wall, cpu, out = timed(cmd, tmp)
                 walls[name].append(wall)
+                cpus[name].append(cpu)
                 if name.startswith("dqaf"):
                     n = out.count(b"\n")
                     if n != a.episodes or b'"error"' in out:
@@ -173,14 +193,18 @@ def main(argv: list[str] | None = None) -> int:
         if n_forge != a.episodes:
             raise SystemExit(f"forge quality scored {n_forge} of {a.episodes} episodes")
     med = {k: statistics.median(v) for k, v in walls.items()}
-    print(f"median wall time of {a.runs} runs, whole process, {a.episodes} episodes "
-          f"({env_note}):")
+    cpu = {k: statistics.median(v) for k, v in cpus.items()}
+    print(f"median of {a.runs} runs, whole process, {a.episodes} episodes ({env_note}; "
+          f"load average {os.getloadavg()[0]:.1f}):")
     for name, s in med.items():
-        print(f"  {name:24s} {s:6.2f} s  {a.episodes / s:7.1f} episodes/s")
+        print(f"  {name:24s} {s:6.2f} s wall  {a.episodes / s:7.1f} episodes/s  "
+              f"{cpu[name]:6.2f} s CPU")
     f = med["forge quality"]
     one, many = med["dqaf-tui --jobs 1"], med["dqaf-tui (default jobs)"]
-    print(f"ratio Forge / dqaf-tui: {f / one:.1f}x in one process (target >= 5x), "
+    print(f"ratio Forge / dqaf-tui (wall): {f / one:.1f}x in one process (target >= 5x), "
           f"{f / many:.1f}x with the default worker processes")
+    print(f"ratio Forge / dqaf-tui (CPU, one process): "
+          f"{cpu['forge quality'] / cpu['dqaf-tui --jobs 1']:.1f}x")
     return 0
 
 

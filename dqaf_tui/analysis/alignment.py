@@ -63,10 +63,21 @@ def resample(t: np.ndarray, x: np.ndarray, dt: float = GRID_DT,
     keep = b < k
     b, xs = b[keep], x[keep]
     finite = np.isfinite(xs)
-    sums = np.zeros((k, x.shape[1]))
-    counts = np.zeros((k, x.shape[1]))
-    np.add.at(sums, b, np.where(finite, xs, 0.0))
-    np.add.at(counts, b, finite.astype(np.float64))
+    values, present = np.where(finite, xs, 0.0), finite.astype(np.float64)
+    d = x.shape[1]
+    sums: np.ndarray
+    counts: np.ndarray
+    if len(b) and b.min() >= 0:
+        # one bincount over (row, column) cells: each cell adds its samples in input
+        # order, from 0.0, as ``np.add.at`` does (the same sums, bit for bit), in one
+        # pass instead of one indexed update per sample
+        cells = (b[:, None] * d + np.arange(d)).ravel()
+        sums = np.bincount(cells, values.ravel(), k * d).reshape(k, d)
+        counts = np.bincount(cells, present.ravel(), k * d).reshape(k, d)
+    else:  # times before the first sample's (unsorted): rows counted from the end
+        sums, counts = np.zeros((k, d)), np.zeros((k, d))
+        np.add.at(sums, b, values)
+        np.add.at(counts, b, present)
     with np.errstate(invalid="ignore", divide="ignore"):
         out = sums / counts
     # zero-order hold over empty rows, per column (causal forward fill)

@@ -85,7 +85,7 @@ class Chatter:
             if hand in ranges:
                 lo, hi = (float(v) for v in ranges[hand])
             else:
-                lo, hi = (float(v) for v in np.percentile(c, [1.0, 99.0]))
+                lo, hi = inp.closure_ranges()[hand]
             ev.scalars[f"{hand}_lo"], ev.scalars[f"{hand}_hi"] = lo, hi
             if not hi - lo >= cfg.chatter_min_range:
                 state = np.zeros(n, dtype=np.int8)

@@ -59,35 +59,49 @@ class ActivePart:
         return m
 
 
-def _first_exceeding(arm: np.ndarray, hands: Mapping[str, np.ndarray], delta: float,
-                     ref: int) -> int | None:
-    """First step (counted from the ``ref`` end: 0 = first, -1 = last) whose arm pose
-    lies more than ``delta`` from the pose at ``ref``, or whose hand closure has moved
-    more than ``HAND_FRACTION`` of its range from it; None if no step does."""
-    order = slice(None) if ref == 0 else slice(None, None, -1)
-    away = np.linalg.norm(arm[order] - arm[ref], axis=1) > delta
-    for c in hands.values():
+def closure_ranges(hands: Mapping[str, np.ndarray]) -> dict[str, tuple[float, float]]:
+    """``(P1, P99)`` of each hand's closure: the range ``R_h = P99 - P1``."""
+    out: dict[str, tuple[float, float]] = {}
+    for name, c in hands.items():
         lo, hi = np.percentile(c, [1.0, 99.0])
+        out[name] = (float(lo), float(hi))
+    return out
+
+
+def _first_exceeding(dist: np.ndarray, hands: Mapping[str, np.ndarray],
+                     ranges: Mapping[str, tuple[float, float]], delta: float, ref: int
+                     ) -> int | None:
+    """First step (counted from the ``ref`` end: 0 = first, -1 = last) whose arm pose
+    lies more than ``delta`` from the pose at ``ref`` (``dist``: the distance of every
+    step's pose from it), or whose hand closure has moved more than ``HAND_FRACTION``
+    of its range from it; None if no step does."""
+    order = slice(None) if ref == 0 else slice(None, None, -1)
+    away = dist[order] > delta
+    for name, c in hands.items():
+        lo, hi = ranges[name]
         if hi - lo >= MIN_HAND_RANGE:
             away |= np.abs(c[order] - c[ref]) > HAND_FRACTION * (hi - lo)
     hits = np.flatnonzero(away)
     if not hits.size:
         return None
-    return int(hits[0]) if ref == 0 else len(arm) - 1 - int(hits[0])
+    return int(hits[0]) if ref == 0 else len(dist) - 1 - int(hits[0])
 
 
-def active_part(arm: np.ndarray, hands: Mapping[str, np.ndarray], still: np.ndarray
-                ) -> ActivePart:
+def active_part(arm: np.ndarray, hands: Mapping[str, np.ndarray], still: np.ndarray,
+                ranges: Mapping[str, tuple[float, float]] | None = None) -> ActivePart:
     """The active part of an episode (module docstring). ``arm`` (N, A) arm command,
-    ``hands`` name -> (N,) closure, ``still`` (N,) bool per-step stillness."""
+    ``hands`` name -> (N,) closure, ``still`` (N,) bool per-step stillness; ``ranges``
+    the hands' :func:`closure_ranges` when the caller has them already."""
     n = len(still)
     if n == 0 or arm.shape[1] == 0:
         return ActivePart(0, n, False)
-    reach = max(float(np.linalg.norm(arm - arm[0], axis=1).max()),
-                float(np.linalg.norm(arm - arm[-1], axis=1).max()))
+    from_first = np.linalg.norm(arm - arm[0], axis=1)
+    from_last = np.linalg.norm(arm - arm[-1], axis=1)
+    reach = max(float(from_first.max()), float(from_last.max()))
     delta = max(MIN_DISPLACEMENT, DISPLACEMENT_FRACTION * reach)
-    first = _first_exceeding(arm, hands, delta, 0)
-    last = _first_exceeding(arm, hands, delta, -1)
+    ranges = closure_ranges(hands) if ranges is None else ranges
+    first = _first_exceeding(from_first, hands, ranges, delta, 0)
+    last = _first_exceeding(from_last, hands, ranges, delta, -1)
     if first is None or last is None or last < first:
         return ActivePart(0, n, False)
     before = np.flatnonzero(still[:first])

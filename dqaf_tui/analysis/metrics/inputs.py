@@ -30,6 +30,7 @@ from typing import Literal, Protocol
 
 import numpy as np
 
+from dqaf_tui.analysis.metrics.idle_ends import closure_ranges
 from dqaf_tui.episode import Episode, plausible_fps
 from dqaf_tui.robots import ARMS, BodyPart
 
@@ -118,10 +119,19 @@ class MetricInput:
     config: MetricConfig
     notes: list[str] = field(default_factory=list)
     excluded: list[str] = field(default_factory=list)
+    _ranges: dict[str, tuple[float, float]] = field(default_factory=dict, init=False,
+                                                     repr=False, compare=False)
 
     @property
     def n(self) -> int:
         return len(self.t)
+
+    def closure_ranges(self) -> dict[str, tuple[float, float]]:
+        """``(P1, P99)`` of each hand's closure (``idle_ends.closure_ranges``), computed
+        once for the metrics that read it (chatter, the static fraction's idle ends)."""
+        if self.hands and not self._ranges:
+            self._ranges.update(closure_ranges(self.hands))
+        return self._ranges
 
     def duration(self, start: int, stop: int) -> float:
         """Seconds covered by samples ``[start, stop)``: ``t[stop-1] - t[start] + dt``."""

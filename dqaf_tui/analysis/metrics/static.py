@@ -116,7 +116,7 @@ class StaticFraction:
         p95 = float(np.percentile(speed, 95.0))
         theta = max(cfg.static_floor, cfg.static_fraction_of_p95 * p95)
         still = (speed < theta) & (fast < cfg.static_fast_factor * theta)
-        part = active_part(inp.arm_cmd, inp.hands, still)
+        part = active_part(inp.arm_cmd, inp.hands, still, inp.closure_ranges())
         active = part.mask(n)
         inside = runs(still & active)
         lengths = inside[:, 1] - inside[:, 0]
