@@ -138,6 +138,7 @@ class FakeOllama:
     delay: float | Callable[[dict[str, Any]], float] = 0.0
     fault: FaultPlan | None = None
     version: str = "0.12.6"
+    bind: str = "127.0.0.1"  # another address of this machine stands for a remote server
     requests: list[Received] = field(default_factory=list)
     max_in_flight: int = 0
     _in_flight: int = 0
@@ -148,7 +149,7 @@ class FakeOllama:
 
     def __enter__(self) -> FakeOllama:
         handler = type("Handler", (_Handler,), {"fake": self})
-        self._httpd = ThreadingHTTPServer(("127.0.0.1", 0), handler)
+        self._httpd = ThreadingHTTPServer((self.bind, 0), handler)
         self._httpd.daemon_threads = True
         threading.Thread(target=self._httpd.serve_forever, args=(0.02,), daemon=True).start()
         return self
@@ -162,7 +163,7 @@ class FakeOllama:
     @property
     def host(self) -> str:
         assert self._httpd is not None
-        return f"127.0.0.1:{self._httpd.server_address[1]}"
+        return f"{self.bind}:{self._httpd.server_address[1]}"
 
     @property
     def url(self) -> str:
@@ -349,6 +350,21 @@ _DETAILS = {"parent_model": "", "format": "gguf", "family": "qwen2", "families":
 def _tag(name: str) -> dict[str, Any]:
     return {"name": name, "model": name, "modified_at": "2026-01-01T00:00:00Z",
             "size": 6_000_000_000, "digest": "0" * 64, "details": _DETAILS}
+
+
+def other_local_address() -> str | None:
+    """An address of this machine that is not a loopback one (None when it has none):
+    a server bound there is reached without leaving the machine, yet the program must
+    treat it as a remote one."""
+    import ipaddress
+
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        try:
+            s.connect(("192.0.2.123", 9))  # no packet is sent: this only picks a route
+            addr = str(s.getsockname()[0])
+        except OSError:
+            return None
+    return None if ipaddress.ip_address(addr).is_loopback else addr
 
 
 def closed_port() -> int:

@@ -4,7 +4,10 @@ Watches the recordings tree, assesses each episode live and when it ends, and sh
 the operator TUI. ``--headless`` runs the same engine without the UI and prints its
 events as JSON lines on stdout (one object per event: ``event``, ``episode``, ``time``,
 ...). ``--exit-when-idle S`` (headless) stops once nothing has been recording or
-analyzing for S seconds, for scripts and tests.
+analyzing for S seconds, for scripts and tests. A state folder that cannot be written
+(a full disk) does not stop the watcher: it retries (an ``error`` event says so) and
+catches up when space returns; assessments it had to give up on make the exit status 1
+(they are assessed again at the next start).
 
 A ``--task`` file that is missing or does not load (invalid TOML, an unknown key, ...)
 is a usage error (exit status 2) before anything starts.
@@ -95,4 +98,9 @@ def run_headless(args: argparse.Namespace, session: Session) -> int:
                 idle_since = None
     finally:
         engine.stop()
+    if engine.unstored:
+        print(f"dqaf-tui: error: {len(engine.unstored)} assessment(s) could not be stored in "
+              f"{engine.state_dir} (is its disk full?): they are assessed again at the next "
+              "start", file=sys.stderr)
+        return 1
     return 0

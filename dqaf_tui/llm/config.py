@@ -58,7 +58,9 @@ def normalize_host(host: str | None) -> str:
     try:
         parts = urlsplit(raw)
         name = parts.hostname or DEFAULT_HOST
-        port = parts.port or default_port
+        port = parts.port if parts.port is not None else default_port
+        if not 0 < port < 65536:
+            raise ValueError("port out of range")
     except ValueError as e:
         text = str(e)
         why = ("the port must be a number in 1..65535" if "port" in text.lower() else
