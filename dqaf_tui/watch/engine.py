@@ -124,6 +124,7 @@ class Engine:
         # assessments given up on (store unwritable): key -> content fingerprint
         self.unstored: dict[str, str] = {}
         self._backends: Backends | None = None  # the ones described in backends_status
+        self._status_lock = threading.Lock()
         self._store_failing_since: float | None = None
         self._store_reported_at = 0.0
 
@@ -343,9 +344,10 @@ class Engine:
         if backends is None:
             return
         status = self._status_of(backends)
-        if status == self.backends_status:
-            return
-        self.backends_status = status
+        with self._status_lock:  # the loop and the worker both look
+            if status == self.backends_status:
+                return
+            self.backends_status = status
         self.emit(BackendsChanged(None, semantic=backends.semantic.name if backends.semantic
                                   else "none", feedback=backends.feedback.name,
                                   detail=status))

@@ -23,8 +23,9 @@ does not wait for them to show a result:
 
 from __future__ import annotations
 
+import threading
 from collections.abc import Mapping, Sequence
-from concurrent.futures import Future, ThreadPoolExecutor
+from concurrent.futures import Future
 from typing import Any
 
 from dqaf_tui.analysis.backends import Attributed, FeedbackWriter, NotesLog, SemanticBackend
@@ -99,9 +100,18 @@ class SpeculativeFeedback:
         self.name = inner.name
         self.guess = guess
         self.reused = self.redone = False
-        self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="dqaf-feedback")
-        self._future: Future[list[FeedbackItem]] = self._pool.submit(inner.write, guess, task)
-        self._pool.shutdown(wait=False)
+        self._future: Future[list[FeedbackItem]] = Future()
+        # a daemon thread: a call still waiting for a silent server never holds up exit
+        threading.Thread(target=self._ask, args=(guess, task), name="dqaf-feedback",
+                         daemon=True).start()
+
+    def _ask(self, guess: Assessment, task: Task) -> None:
+        if not self._future.set_running_or_notify_cancel():
+            return
+        try:
+            self._future.set_result(self.inner.write(guess, task))
+        except BaseException as e:  # handed to write(), which asks again
+            self._future.set_exception(e)
 
     @property
     def log(self) -> NotesLog | None:

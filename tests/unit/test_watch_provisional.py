@@ -161,3 +161,43 @@ def test_feedback_is_asked_again_when_the_final_update_changes_the_evidence(
     finally:
         engine.stop()
         server.__exit__()
+
+
+@pytest.mark.parametrize("provisional", [True, False], ids=["provisional", "final"])
+def test_a_run_stopped_before_the_final_assessment_assesses_the_take_again(
+        tmp_path: Path, provisional: bool) -> None:
+    from dqaf_tui.analysis.pipeline import assess
+    from dqaf_tui.episode import EpisodeState
+    from dqaf_tui.fingerprint import fingerprint
+    from dqaf_tui.sources.unitree_json import read_unitree_episode
+    from dqaf_tui.store import Store
+    from dqaf_tui.task import default_task
+    from dqaf_tui.watch.provisional import provisional_note
+
+    root = tmp_path / "rec"
+    path = root / KEY
+    write_episode(EpisodeSpec(seed=5, images=False, duration=2.0), path)
+    report = assess(read_unitree_episode(path), default_task()).model_dump(mode="json")
+    if provisional:
+        report["provenance"]["notes"].append(provisional_note(True, True))
+    with Store.open(tmp_path / "state") as store:  # what a run killed right then left
+        store.upsert_episode(KEY, path, fingerprint(path), "unitree_json")
+        first = store.add_assessment(KEY, report, fingerprint(path))
+        store.set_state(KEY, EpisodeState.ANALYZING)
+    events = Events()
+    engine = Engine(root, Session(), state_dir=tmp_path / "state", on_event=events,
+                    quiet_seconds=1.0)
+    engine.start()
+    try:
+        if provisional:
+            events.wait_final(30)
+            history = engine.store.assessment_history(KEY)
+            assert [a.id for a in history] == [first, history[-1].id]
+            assert not is_provisional(history[-1].report)
+        else:
+            time.sleep(1.5)
+            assert engine.idle() and events.assessed() == []
+            assert [a.id for a in engine.store.assessment_history(KEY)] == [first]
+        assert engine.store.episode(KEY).state == "assessed"
+    finally:
+        engine.stop()
