@@ -14,7 +14,11 @@ latency, from "episode finished" to "feedback ready":
 - live: the episode is written in real time by the recorder writer and read back by
   the incremental reader; each update starts as soon as its frames exist (``update()``
   while recording), so after the last frame only the final update and the feedback
-  remain (~2.0 + 3.0 s).
+  remain (~2.0 + 3.0 s);
+- live, overlapped: the same, with the feedback call started at the last frame beside
+  the final update, as the watcher does (``watch.provisional``: the feedback is asked
+  for on the provisional assessment and kept when the final update leaves the evidence
+  as it was): ~max(2.0, 3.0) s.
 
 ``--scale 0.1`` runs everything ten times faster (delays and recording); figures are
 printed rescaled to the real setting.
@@ -107,11 +111,12 @@ def after(server: FakeOllama, folder: Path, duration: float, concurrency: int) -
 
 
 def live(server: FakeOllama, root: Path, duration: float, concurrency: int,
-         scale: float) -> tuple[float, int]:
+         scale: float, overlap: bool = False) -> tuple[float, int]:
     """Seconds from the last frame to feedback ready, updates started while recording;
-    also how many updates were left for after the episode."""
+    also how many updates were left for after the episode. ``overlap``: the feedback
+    call starts at the last frame, beside the updates still to come."""
     sem, fb = stages(server, concurrency)
-    folder = root / f"live_{concurrency}"
+    folder = root / f"live_{concurrency}{'_overlap' if overlap else ''}"
     writer = threading.Thread(target=record, args=(folder, duration, scale))
     writer.start()
     while not (folder / "data.json").exists():
@@ -135,10 +140,16 @@ def live(server: FakeOllama, root: Path, duration: float, concurrency: int,
         time.sleep(0.02 * scale)
     t_end = time.monotonic()
     left = sum(not f.done() for f in pending)
+    feedback = threading.Thread(target=fb.write, args=(assessment(duration), TASK))
+    if overlap:
+        feedback.start()
     for f in pending:
         f.result()
     pool.shutdown()
-    fb.write(assessment(duration), TASK)
+    if overlap:
+        feedback.join()
+    else:
+        fb.write(assessment(duration), TASK)
     return time.monotonic() - t_end, left
 
 
@@ -166,9 +177,11 @@ def main(argv: list[str] | None = None) -> int:
                   f"(max {server.max_in_flight} in flight)")
             server.max_in_flight = 0
         for c in a.live:
-            secs, left = live(server, root, a.duration, c, k)
-            print(f"during recording,  concurrency {c}: {secs / k:6.1f} s after the last "
-                  f"frame ({left} update(s) still running at the end)")
+            for overlap in (False, True):
+                secs, left = live(server, root, a.duration, c, k, overlap)
+                how = "feedback beside the last update" if overlap else "feedback after it"
+                print(f"during recording,  concurrency {c}, {how}: {secs / k:6.1f} s after "
+                      f"the last frame ({left} update(s) still running at the end)")
     return 0
 
 
