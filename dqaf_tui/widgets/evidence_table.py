@@ -77,7 +77,7 @@ def evidence_cells(e: Evidence) -> tuple[Text, ...]:
     label = f"{e.status} major" if e.severity == "major" else e.status
     return (Text(e.id), Text(texts_of(e.metric).short),
             Text(label, style=STATUS_STYLES[e.status]), Text(_value(e)),
-            Text(f"{e.t_start:g}–{e.t_end:g}s"),
+            Text(f"{round(e.t_start, 1):g}–{round(e.t_end, 1):g}s"),
             Text("" if e.subtask is None else str(e.subtask)))
 
 

@@ -4,7 +4,8 @@ The frame comes from :mod:`dqaf_tui.sources.frame_at` (which reads the recording
 any format, and caches it); finding the moment (the expert's, from the task file),
 reading and decoding take tens of milliseconds, so all of it happens in a thread
 worker, and the newest request wins. Above the image, a caption: the view's title
-(``operator``, ``expert``), then which camera at which time, or why there is no frame.
+(``operator``, ``expert``), and under it which camera at which time, or why there is
+no frame.
 """
 
 from __future__ import annotations
@@ -53,10 +54,11 @@ def frame_image(folder: Path, t: float, max_side: int = 320) -> tuple[Any, str]:
 
 
 def caption_text(title: str, caption: str) -> Text:
+    """Two lines above the image: the view's title, then the frame's caption (a frame
+    is narrow: one line would cut the caption)."""
     text = Text(no_wrap=True, overflow="ellipsis")
     text.append(title, style="bold")
-    if caption:
-        text.append(f" · {caption}")
+    text.append(f"\n{caption}")
     return text
 
 
@@ -66,7 +68,7 @@ class FrameView(Vertical):
     DEFAULT_CSS = """
     FrameView { height: auto; width: 1fr; }
     FrameView > .frame-caption { color: $text-muted; }
-    FrameView > Image { width: 26; height: 10; display: none; }
+    FrameView > Image { width: 28; height: 10; display: none; }
     FrameView.-has-frame > Image { display: block; }
     """
 

@@ -8,7 +8,10 @@ shipped samples (13 finished recordings) are watched in a tmux pane, the pane's 
 is read with ``capture-pane``, and once the backlog's one summary has come and gone
 the screen must hold no notification, a whole header and a whole status bar and
 footer; and the screen must not change when the terminal is resized away and back
-(which repaints every cell): nothing stale was left on it.
+(which repaints every cell): nothing stale was left on it. Then the oldest take is
+opened: its header keeps the decision, its footer every key, and at 120x40 the
+per-step traces and both camera frames' captions (the operator's, the expert's) are
+on the screen; at 80x24 the evidence, the segment rows and the frames' captions.
 
 Needs tmux (``apt-get install -y tmux``); skipped with that reason when it is absent.
 The tmux server is private to each test (``-L``) and killed at its end.
@@ -164,14 +167,19 @@ def test_watch_settles_into_a_clean_screen(tmp_path: Path, size: tuple[int, int]
         assert max(text.count("episodes found") for text in seen) == 1
         text = "\n".join(settled)
         assert not any(w in text for w in TOAST_WORDS), text
-        header, status, footer = settled[0], settled[-2], settled[-1]
-        for column in ("episode", "task", "state", "dur", "score", "verdict"):
+        title, header, status, footer = settled[0], settled[1], settled[-2], settled[-1]
+        assert "Queue · 13 episodes · sorted by newest first" in title, title
+        columns = ["episode", "state", "dur", "score", "verdict", "decision"]
+        if width >= 100:  # narrower, the task and the counts give way to the decision
+            columns += ["task", "M/m"]
+        for column in columns:
             assert column in header.split(), header
         assert status.split()[:4] == ["✓0", "↻0", "│", "demo"], status
         assert "kinematic (models off)" in status, status
         assert footer.split()[:4] == ["⏎", "Open", "a", "Accept"], footer
-        assert "^q Quit" in footer and footer.rstrip().endswith("^p Commands"), footer
-        rows = [line for line in settled if "pick_can" in line]
+        assert "Quit" in footer and "f1 Help" in footer, footer
+        assert footer.rstrip().endswith("^p Commands"), footer
+        rows = [line for line in settled if "episode_00" in line]
         assert len(rows) == 13 and all("assessed" in row for row in rows), text
         assert all("rec" not in row.split() for row in rows)
 
@@ -182,5 +190,30 @@ def test_watch_settles_into_a_clean_screen(tmp_path: Path, size: tuple[int, int]
         assert wait_until(lambda: pane.lines() == settled, 10), (
             "the screen changed when it was repainted (stale paint):\nbefore:\n"
             + text + "\nafter:\n" + pane.text())
+
+        pane.tmux("send-keys", "-t", "t", "End", "Enter")  # the oldest: a stall, a major
+        drawn = look(lambda text: "operator" in text and "expert" in text
+                     and text.count("color_0 at") == 2
+                     and "loading" not in text and "reading" not in text)
+        assert wait_until(drawn, 60), "the episode screen did not draw:\n" + seen[-1]
+        time.sleep(1.0)
+        episode = pane.lines()
+        screen = "\n".join(episode)
+        head, footer = episode[0], episode[-1]
+        assert head.split()[0] == "pick_can/episode_0001" and "undecided" in head, head
+        assert "PASS, 1 thing to fix" in head, head
+        assert "f1 Help" in footer and footer.rstrip().endswith("^p Commands"), footer
+        assert not any(w in screen for w in TOAST_WORDS), screen
+        parts = ["Feedback", "Evidence", "Telemetry per segment", "saturation",
+                 "jerk ldlj", "chatter", "pauses", "operator", "expert"]
+        if width >= 110:
+            assert head.rstrip().endswith("18.2 s"), head
+            parts += ["Semantic progress", "Telemetry per step", "arm speed", "still <",
+                      "right hand closure", "band ", "joint-limit margin", "jerk log10",
+                      "color_0 at 2.6 s (matched)", "color_0 at 7.4 s"]
+        for part in parts:
+            assert part in screen, f"{part!r} is not on the first screen:\n{screen}"
+        if width < 110:  # the captions: the frames begin on the first screen
+            assert screen.count("color_0 at") == 2, screen
     finally:
         pane.stop()
