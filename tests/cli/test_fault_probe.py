@@ -11,10 +11,12 @@ import shutil
 import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 from typing import Any
 
 import pytest
+from read_only import read_only_command
 
 from dqaf_tui.store import Store
 
@@ -160,3 +162,52 @@ def test_links_out_of_dir_are_not_followed_and_no_content_is_echoed(
     assert "root:x" not in out.stdout + out.stderr
     export = dqaf("export", tree, "--no-vlm")
     assert "episode_0099" not in export.stdout and "root:x" not in export.stderr
+
+
+# ---- a 2 GB data.json ---------------------------------------------------------------
+def _address_space(limit: int) -> None:
+    import resource
+
+    resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
+
+
+def test_watch_refuses_a_2gb_data_json_at_once_and_assesses_the_rest(
+        tree: Path, tmp_path: Path) -> None:
+    big = tree / "episode_0009"
+    big.mkdir()
+    (big / "data.json").write_text('{"info": {"image": {"fps": 30}}, "text": {}, "data": [\n')
+    os.truncate(big / "data.json", 2 * 10**9)  # sparse: no disk, no time
+    state = tmp_path / "state"
+    t0 = time.monotonic()
+    proc = subprocess.run(
+        [sys.executable, "-m", "dqaf_tui", "watch", str(tree), "--headless", "--no-vlm",
+         "--state-dir", str(state), "--exit-when-idle", "1", "--quiet-seconds", "1"],
+        capture_output=True, text=True, timeout=180,
+        preexec_fn=lambda: _address_space(4 * 2**30))  # reading it whole took 5.8 GB
+    elapsed = time.monotonic() - t0
+    assert proc.returncode == 0 and "Traceback" not in proc.stderr, proc.stderr
+    seen = events(proc.stdout)
+    assert {e["episode"] for e in seen if e["event"] == "assessed"} == {
+        "episode_0001", "episode_0002", "episode_0003"}
+    (failed,) = [e for e in seen if e["event"] == "state" and e["state"] == "failed"]
+    assert failed["episode"] == "episode_0009"
+    assert "is 2.0 GB, more than the 268.4 MB a recording may hold" in failed["reason"]
+    assert elapsed < 60
+
+
+# ---- a read-only state folder (an archived copy) ------------------------------------
+def test_export_reads_a_read_only_state_folder(tree: Path) -> None:
+    first = dqaf("export", tree, "--no-vlm")
+    assert first.returncode == 0, first.stderr
+    state = tree / ".dqaf"
+    state.chmod(0o555)
+    try:
+        out = subprocess.run(read_only_command(state, [
+            sys.executable, "-m", "dqaf_tui", "export", str(tree), "--no-vlm"]),
+            capture_output=True, text=True, timeout=120)
+    finally:
+        state.chmod(0o755)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout == first.stdout  # the same manifest, read without writing
+    assert "not a usable" not in out.stderr and "Traceback" not in out.stderr
+    assert "3 of 3 assessed episodes listed" in out.stderr

@@ -14,6 +14,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from read_only import read_only_command
 
 from dqaf_tui.fingerprint import fingerprint
 from dqaf_tui.report import SCHEMA_VERSION
@@ -80,21 +81,6 @@ with Store.open(sys.argv[1]) as store:
 """
 
 
-def _read_only_command(state: Path, argv: list[str]) -> list[str]:
-    """``argv`` run where ``state`` cannot be written: a read-only bind mount in a
-    mount namespace of its own for root (whom permissions do not stop), else the
-    permissions set by the test."""
-    if os.geteuid() != 0:
-        return argv
-    if shutil.which("unshare") is None:
-        pytest.skip("root needs unshare(1) to make a read-only folder")
-    probe = subprocess.run(["unshare", "-m", "true"], capture_output=True)
-    if probe.returncode != 0:
-        pytest.skip("unshare -m is not allowed here")
-    script = 'mount --bind "$1" "$1" && mount -o remount,bind,ro "$1" && shift && exec "$@"'
-    return ["unshare", "-m", "sh", "-c", script, "sh", str(state), *argv]
-
-
 def test_a_read_only_state_folder_is_read_and_refuses_writes(tmp_path: Path) -> None:
     state = tmp_path / "state"
     with Store.open(state) as store:
@@ -107,7 +93,7 @@ def test_a_read_only_state_folder_is_read_and_refuses_writes(tmp_path: Path) -> 
     env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[2])}
     try:
         out = subprocess.run(
-            _read_only_command(state, [sys.executable, "-c", READ_ONLY_CHILD, str(state)]),
+            read_only_command(state, [sys.executable, "-c", READ_ONLY_CHILD, str(state)]),
             env=env, capture_output=True, text=True, timeout=60)
     finally:
         state.chmod(0o755)
