@@ -149,6 +149,13 @@ def classify(exc: BaseException) -> tuple[str, bool, int | None]:
     return "bad_response", True, None
 
 
+def _words(kind: str, exc: BaseException) -> str:
+    """The failure's message; an unparseable body says what it is."""
+    if kind == "bad_response":
+        return f"the answer is not an Ollama response ({exc})"
+    return str(exc)
+
+
 def answer_text(content: str | None, thinking: str | None) -> str:
     """The answer of a chat: ``content``, else ``thinking`` (thinking models put it
     there when ``format`` is set), without a Markdown code fence around it."""
@@ -203,7 +210,7 @@ class OllamaClient:
             return fn()
         except (ConnectionError, httpx.TransportError, ollama.ResponseError, ValueError) as e:
             kind, _, status = classify(e)
-            raise LlmError(kind, str(e), status) from e
+            raise LlmError(kind, _words(kind, e), status) from e
 
     # -- structured chat ---------------------------------------------------------------
 
@@ -268,7 +275,7 @@ class OllamaClient:
                     ValueError) as e:
                 kind, retryable, status = classify(e)
                 if not retryable or attempt >= self.settings.retries:
-                    raise LlmError(kind, str(e), status) from e
+                    raise LlmError(kind, _words(kind, e), status) from e
                 pause = self.settings.backoff_s * (2 ** attempt)
                 if deadline is not None and time.monotonic() + pause >= deadline:
                     raise LlmError(kind, f"{e} (no retry: episode deadline)", status) from e

@@ -135,8 +135,9 @@ def _models(client: OllamaClient, wanted: list[str], report: HealthReport) -> No
         tags = client.list_models()
     except LlmError as e:
         report.reachable = False
-        report.error = (f"/api/tags: the answer is not a model list ({e.args[0]})"
-                        if e.kind == "bad_response" else f"/api/tags failed ({e})")
+        report.answered = report.answered or e.kind == "bad_response"
+        report.error = (f"/api/tags: {e.args[0]}" if e.kind == "bad_response"
+                        else f"/api/tags failed ({e})")
         return
     for name in wanted:
         m = ModelHealth(name=name)
