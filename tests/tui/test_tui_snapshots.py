@@ -1,8 +1,11 @@
 """Snapshots of the queue and episode screens at 80x24 and 120x40, on fixed data.
 
 The store is filled before the app starts (a clock ticking 1 ms per row keeps the
-order fixed); the displayed folder is a fixed path that need not exist. Update them
-with ``pytest tests/tui/test_tui_snapshots.py --snapshot-update`` and look at the SVGs.
+order fixed); the displayed folder is a fixed path that need not exist. The episode
+shown (``episode_0002``) is a real sample take assessed by the real pipeline, so its
+screen has the per-step traces and both camera frames read from the recordings (the
+snapshot is taken once they are drawn). Update them with
+``pytest tests/tui/test_tui_snapshots.py --snapshot-update`` and look at the SVGs.
 """
 
 from __future__ import annotations
@@ -10,6 +13,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
+from sample_assessments import sample_assessment
 from tui_fakes import FixedClock, make_app, make_assessment, settle
 
 from dqaf_tui.events import LiveUpdate
@@ -24,7 +28,8 @@ def fill(state: Path) -> None:
         for key, score in SCORES.items():
             store.upsert_episode(key, ROOT / key, f"fp-{key}", "unitree_json",
                                  task="pick_can", state="complete")
-            a = make_assessment(key, score=score, chatter=1.0 + score / 2)
+            a = (sample_assessment("episode_0001") if key == "episode_0002" else
+                 make_assessment(key, score=score, chatter=1.0 + score / 2))
             store.add_assessment(key, a.model_dump(mode="json"), f"fp-{key}")
         store.record_decision("episode_0001", "accept", "ana", task="pick_can")
         store.upsert_episode("episode_0004", ROOT / "episode_0004", "fp-4", "unitree_json",
@@ -46,8 +51,23 @@ async def show_queue(pilot) -> None:
 
 
 async def show_episode(pilot) -> None:
+    from dqaf_tui.widgets.frame_view import FrameView
+    from dqaf_tui.widgets.telemetry_traces import TelemetryTraces
+
     await settle(pilot)
-    await pilot.press("down", "down", "enter")  # episode_0002: a failed verdict
+    await pilot.press("down", "down", "enter")  # episode_0002: a real take
+    await settle(pilot)
+
+    def drawn() -> bool:
+        screen = pilot.app.screen
+        return (bool(screen.query_one(TelemetryTraces).traces)
+                and all(" at " in f.caption for f in screen.query(FrameView)))
+
+    for _ in range(300):  # traces and frames are read in thread workers
+        if drawn():
+            break
+        await pilot.pause(0.1)
+    assert drawn()
     await settle(pilot)
 
 
