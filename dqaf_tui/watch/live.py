@@ -169,7 +169,8 @@ class LiveAssessment:
         feedback writer), the provisional assessment is passed to it first (module
         docstring); the model feedback starts on it at once."""
         b = self.backends
-        vlm_pending = self.cached is not None and b.kinematic is not None
+        # a model semantic stage (``vlm:<model>``, wrapped with its fallback) owes updates
+        vlm_pending = self.cached is not None and self.cached.name.startswith("vlm:")
         feedback_pending = not isinstance(b.feedback, TemplateFeedback)
         kinematic = CachedSemantic(b.kinematic) if b.kinematic is not None else None
         feedback = b.feedback
@@ -177,7 +178,7 @@ class LiveAssessment:
             with self._lock:
                 done = dict(self.cached.cache) if self.cached is not None else {}
             semantic: SemanticBackend | None = self.cached
-            if vlm_pending and self.cached is not None and kinematic is not None:
+            if vlm_pending and self.cached is not None:
                 semantic = ProvisionalSemantic(self.cached.name, done, kinematic)
             note = provisional_note(vlm_pending, feedback_pending)
             guess = assess(episode, self.task, Backends(

@@ -63,25 +63,36 @@ def _tkey(t: float) -> float:
 
 class ProvisionalSemantic:
     """The VLM updates already computed (``done``: time -> update), the kinematic
-    ``stand_in``'s update (``source="kinematic"``) at every other time."""
+    ``stand_in``'s update (``source="kinematic"``) at every other time; without a
+    stand-in (a task with no reference) the other times are left out, as a fallback
+    wrapper without a fallback leaves a failed update out."""
 
     def __init__(self, name: str, done: Mapping[float, SemanticUpdate],
-                 stand_in: SemanticBackend) -> None:
+                 stand_in: SemanticBackend | None) -> None:
         self.name = name
         self.done = dict(done)
         self.stand_in = stand_in
 
     def update(self, episode: Episode, task: Task, t: float) -> SemanticUpdate:
-        return self.trace(episode, task, [t])[0]
+        out = self.trace(episode, task, [t])
+        if not out:
+            raise LookupError(f"no update at t = {t:g} s yet")
+        return out[0]
 
     def trace(self, episode: Episode, task: Task, times: Sequence[float]) -> list[SemanticUpdate]:
         missing = [t for t in times if _tkey(t) not in self.done]
-        filled = dict(zip((_tkey(t) for t in missing),
-                          self.stand_in.trace(episode, task, missing) if missing else [],
-                          strict=True))
-        return [self.done[_tkey(t)] if _tkey(t) in self.done
-                else filled[_tkey(t)].model_copy(update={"source": "kinematic"})
-                for t in times]
+        filled: dict[float, SemanticUpdate] = {}
+        if missing and self.stand_in is not None:
+            filled = dict(zip((_tkey(t) for t in missing),
+                              self.stand_in.trace(episode, task, missing), strict=True))
+        out = []
+        for t in times:
+            k = _tkey(t)
+            if k in self.done:
+                out.append(self.done[k])
+            elif k in filled:
+                out.append(filled[k].model_copy(update={"source": "kinematic"}))
+        return out
 
 
 def evidence_key(a: Assessment) -> tuple[object, ...]:
