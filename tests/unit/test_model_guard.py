@@ -19,6 +19,7 @@ from ollama_server import FakeOllama, Fault, always
 from pydantic import BaseModel
 
 from dqaf_tui.analysis.fusion import fuse
+from dqaf_tui.analysis.pipeline import Backends
 from dqaf_tui.events import Assessed, BackendsChanged, Event, StateChanged
 from dqaf_tui.llm.client import LlmError, OllamaClient, deadline_scope
 from dqaf_tui.llm.config import OllamaSettings
@@ -222,3 +223,32 @@ def _assessment():  # the smallest valid assessment of a 3 s episode
         quality=Quality(score=10.0, telemetry_score=10.0), metrics={},
         thresholds=ThresholdInfo(source="uncalibrated"), verdict="pass",
         provenance=Provenance(version="0"))
+
+
+def test_the_semantic_and_feedback_stages_share_one_deadline(tmp_path: Path) -> None:
+    from dqaf_tui.analysis.pipeline import assess
+    from dqaf_tui.llm.health import HealthReport, ModelHealth
+    from dqaf_tui.llm.selection import select_model_backends
+    from dqaf_tui.sources.unitree_json import read_unitree_episode
+
+    folder = tmp_path / "episode_0001"
+    write_episode(EpisodeSpec(seed=4, duration=3.0, cameras=("color_0",)), folder)
+    episode = read_unitree_episode(folder)
+    task = Task(name="pick", plan=["reach", "grasp", "lift"])
+    # the VLM answers in 0.8 s, the feedback would take 6 s: well within the request
+    # timeout (90 s), but the episode has 2 s for both
+    with FakeOllama(delay=lambda req: 0.8 if req["model"] == "vlm-test" else 6.0) as server:
+        settings = OllamaSettings(host=server.host, vlm_model="vlm-test", llm_model="llm-test",
+                                  episode_deadline_s=DEADLINE_S)
+        health = HealthReport(host=settings.base_url, reachable=True, models={
+            "vlm-test": ModelHealth("vlm-test", True, "vlm-test:latest", True),
+            "llm-test": ModelHealth("llm-test", True, "llm-test:latest", False)})
+        backends = select_model_backends(Backends(), task, ModelOptions(), settings, health)
+        t0 = time.monotonic()
+        report = assess(episode, task, backends)
+        spent = time.monotonic() - t0
+    assert DEADLINE_S - 0.2 <= spent < DEADLINE_S + 0.8
+    assert {u.source for u in report.semantic_trace} == {"vlm"}  # in time
+    assert {f.source for f in report.feedback} == {"template"}   # cut at the deadline
+    assert any(n.startswith("feedback: the model writer failed (timeout") and "deadline" in n
+               for n in report.provenance.notes)
