@@ -135,6 +135,7 @@ def test_raw_sample_accepted_trimmed(tmp_path: Path) -> None:
         assert (out / f).read_bytes() == (again / f).read_bytes(), f
 
 
+@pytest.mark.realdata
 def test_real_lerobot_v21_accepted_trimmed(real_data_dir: Path, tmp_path: Path) -> None:
     state = tmp_path / "state"
     sel = ("--episodes", "0-4")
