@@ -17,10 +17,14 @@ for Textual's next frame slot (at most 60 frames a second, and after a frame lon
 than 1/60 s the update timer skips to the slot after next): up to 33 ms that are not
 the cost of the press. ``--decided`` accepts every other episode first, so that each
 step also changes which keys the footer shows enabled, as in a working session.
+``--samples`` shows the shipped sample takes instead of made-up reports: each step
+then also starts reading the take's per-step traces and both camera frames in thread
+workers (they arrive after the timed frame, and compete with the next press).
 
     /work/venv/bin/python bench/bench_tui.py [--episodes 30] [--presses 40] [--busy 1]
                                              [--kind python|numpy|analysis]
                                              [--width 120 --height 40] [--gap 0.1] [--decided]
+                                             [--samples]
 """
 
 from __future__ import annotations
@@ -37,6 +41,7 @@ from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
 
+from sample_assessments import sample_assessment
 from tui_fakes import FakeEngine, StubSession, make_assessment
 
 from dqaf_tui.app import DqafApp
@@ -48,15 +53,20 @@ from dqaf_tui.store import Store
 TARGET_MS = 100.0
 
 
-def fill_store(state: Path, root: Path, n: int, decided: bool = False) -> list[str]:
+def fill_store(state: Path, root: Path, n: int, decided: bool = False,
+               samples: bool = False) -> list[str]:
     """``n`` assessed episodes, every other one accepted if ``decided``; returns their
-    keys, newest first (the queue order)."""
+    keys, newest first (the queue order). ``samples``: the assessments of the shipped
+    sample episodes in turn (real recordings: the screen reads their per-step traces
+    and camera frames in the background, as a station does), else made-up ones."""
     keys = [f"episode_{i:04d}" for i in range(1, n + 1)]
+    names = [f"episode_{i:04d}" for i in range(1, 9)]
     with Store.open(state) as store:
         for i, key in enumerate(keys):
             store.upsert_episode(key, root / key, f"fp-{key}", "unitree_json",
                                  task="pick_can", state="complete")
-            a = make_assessment(key, score=2.0 + (i * 0.7) % 8, duration=10.0 + i % 40)
+            a = (sample_assessment(names[i % len(names)]) if samples else
+                 make_assessment(key, score=2.0 + (i * 0.7) % 8, duration=10.0 + i % 40))
             store.add_assessment(key, a.model_dump(mode="json"), f"fp-{key}")
             if decided and i % 2:
                 store.record_decision(key, "accept", "bench", task="pick_can")
@@ -151,7 +161,7 @@ async def measure(args: argparse.Namespace) -> list[float]:
 
 async def measure_in(args: argparse.Namespace, tmp: Path) -> list[float]:
     root, state = tmp / "recordings", tmp / "state"
-    order = fill_store(state, root, args.episodes, args.decided)
+    order = fill_store(state, root, args.episodes, args.decided, args.samples)
     app = DqafApp(root, StubSession("bench"), "bench", state, auto_open=False,
                   engine_factory=FakeEngine, keys=LoadedKeymap())
     latencies: list[float] = []
@@ -195,6 +205,9 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--episodes", type=int, default=30)
     parser.add_argument("--presses", type=int, default=40)
+    parser.add_argument("--samples", action="store_true",
+                        help="real sample takes (their traces and frames are read as the "
+                             "operator steps) instead of made-up assessments")
     parser.add_argument("--busy", type=int, default=1, help="CPU-burning threads")
     parser.add_argument("--kind", choices=tuple(BURNERS), default="python",
                         help="what the busy threads run (python holds the interpreter lock)")

@@ -36,6 +36,7 @@ from textual import events, on, work
 from textual.app import ComposeResult
 from textual.containers import Horizontal, Vertical, VerticalScroll
 from textual.screen import Screen
+from textual.timer import Timer
 from textual.worker import get_current_worker
 
 from dqaf_tui import keymap as k
@@ -50,6 +51,7 @@ from dqaf_tui.watch.provisional import PREFIX as PROVISIONAL
 from dqaf_tui.widgets.evidence_detail import EvidenceDetail
 from dqaf_tui.widgets.evidence_table import EvidenceTable
 from dqaf_tui.widgets.feedback_panel import FeedbackPanel
+from dqaf_tui.widgets.frame_view import SETTLE_S
 from dqaf_tui.widgets.key_footer import KeyFooter
 from dqaf_tui.widgets.metric_rows import MetricRows
 from dqaf_tui.widgets.progress_trace import ProgressTrace
@@ -117,6 +119,7 @@ class EpisodeScreen(Screen[None]):
         self.detail: EpisodeDetail | None = None
         self._binding_state: tuple[bool, bool] = (False, False)
         self.wide = self.app.size.width >= WIDE
+        self._steps_timer: Timer | None = None
 
     @property
     def station(self) -> Station:
@@ -235,7 +238,10 @@ class EpisodeScreen(Screen[None]):
             steps.show_message("no assessment yet")
         else:
             steps.show_message("reading the per-step telemetry…")
-            self._load_steps(a)
+            if self._steps_timer is not None:
+                self._steps_timer.stop()
+            # after the frames' wait: a take passed over with n is never read
+            self._steps_timer = self.set_timer(SETTLE_S, lambda: self._load_steps(a))
         table = self.query_one(EvidenceTable)
         table.show(a)
         self._show_evidence(table.selected)

@@ -1,4 +1,5 @@
-"""Help: the keys of the screen the operator was on, as bound now (after remapping)."""
+"""Help: the keys of the screen the operator was on, as bound now (after remapping),
+and how to move between and within its parts (Textual's own keys, not remappable)."""
 
 from __future__ import annotations
 
@@ -14,6 +15,11 @@ from textual.screen import ModalScreen, Screen
 from textual.widgets import Label, Static
 
 from dqaf_tui.keymap import DEFAULT_KEYS
+
+NAVIGATION = ("tab / shift+tab: the next / previous part of the screen (the feedback, "
+              "the evidence, the queue); ↑ ↓, PageUp / PageDown, Home / End: move or "
+              "scroll inside it; the mouse wheel scrolls the part under the pointer")
+"""How to move around a screen whose parts scroll on their own."""
 
 
 def key_rows(screen: Screen[object]) -> list[tuple[str, str, bool]]:
@@ -53,4 +59,5 @@ class HelpScreen(ModalScreen[None]):
         with VerticalScroll(classes="dialog help"):
             yield Label(f"Keys: {self.title_text}", classes="title")
             yield Static(table, id="help-keys")
+            yield Static(NAVIGATION, id="help-navigation", classes="hint")
             yield Label("escape to close", classes="hint")

@@ -3,7 +3,9 @@
 The frame comes from :mod:`dqaf_tui.sources.frame_at` (which reads the recording,
 any format, and caches it); finding the moment (the expert's, from the task file),
 reading and decoding take tens of milliseconds, so all of it happens in a thread
-worker, and the newest request wins. Above the image, a caption: the view's title
+worker, and the newest request wins. A request waits :data:`SETTLE_S` first: an
+operator stepping through takes with ``n`` does not pay for the frames of the takes
+passed over (decoding and drawing them would compete with the next step). Above the image, a caption: the view's title
 (``operator``, ``expert``), and under it which camera at which time, or why there is
 no frame.
 """
@@ -18,12 +20,16 @@ from rich.text import Text
 from textual import work
 from textual.app import ComposeResult
 from textual.containers import Vertical
+from textual.timer import Timer
 from textual.worker import get_current_worker
 from textual_image.widget import Image
 
 from dqaf_tui.sources import frame_at as frames
 from dqaf_tui.sources.frame_at import CameraFrame, FrameRequest
 from dqaf_tui.widgets.text_block import TextBlock
+
+SETTLE_S = 0.15
+"""Seconds a frame request waits before it is read (a newer one replaces it)."""
 
 Resolve = Callable[[], "FrameRequest | str"]
 """Finds the frame to show (off the UI thread), or says why there is none."""
@@ -76,6 +82,7 @@ class FrameView(Vertical):
         super().__init__(id=id)
         self.title = title
         self.caption = ""
+        self._pending: Timer | None = None
 
     def compose(self) -> ComposeResult:
         yield TextBlock(caption_text(self.title, ""), classes="frame-caption")
@@ -93,9 +100,16 @@ class FrameView(Vertical):
         """Show the frame ``resolve`` finds (called in the worker), or its reason."""
         self.set_class(False, "-has-frame")
         self._caption(f"loading frame at {t:.1f} s…")
-        self._load(resolve)
+        self._cancel()
+        self._pending = self.set_timer(SETTLE_S, lambda: self._load(resolve))
+
+    def _cancel(self) -> None:
+        if self._pending is not None:
+            self._pending.stop()
+            self._pending = None
 
     def clear(self) -> None:
+        self._cancel()
         self.workers.cancel_group(self, "frame")
         self._set(None, "")
 

@@ -44,6 +44,8 @@ async def test_help_lists_the_keys_of_the_screen_it_was_opened_on(tmp_path: Path
         episode_help = {desc for _, desc, _ in app.screen.rows}
         assert {"Accept", "Next", "Prev", "Back"} <= episode_help
         assert "Filter" not in episode_help
+        moving = str(app.screen.query_one("#help-navigation").render())
+        assert "tab" in moving and "PageDown" in moving, "how to reach a scrolled part"
 
 
 async def test_filter_shows_only_matching_episodes(tmp_path: Path) -> None:
