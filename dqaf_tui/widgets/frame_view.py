@@ -5,9 +5,9 @@ any format, and caches it); finding the moment (the expert's, from the task file
 reading and decoding take tens of milliseconds, so all of it happens in a thread
 worker, and the newest request wins. A request waits :data:`SETTLE_S` first: an
 operator stepping through takes with ``n`` does not pay for the frames of the takes
-passed over (decoding and drawing them would compete with the next step). Above the image, a caption: the view's title
-(``operator``, ``expert``), and under it which camera at which time, or why there is
-no frame.
+passed over (decoding and drawing them would compete with the next step). Above the
+image, a caption: the view's title (``operator``, ``expert``), and under it which
+camera at which time, or why there is no frame.
 """
 
 from __future__ import annotations
