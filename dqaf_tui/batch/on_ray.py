@@ -52,6 +52,8 @@ if TYPE_CHECKING:
 INSTALL_HINT = "pip install -e '.[ray]'"
 #: Chunks in flight per worker: one running, one waiting to start.
 IN_FLIGHT_PER_WORKER = 2
+#: How long a cluster's address may take to accept a connection.
+CONNECT_TIMEOUT_S = 10.0
 
 #: In a Ray worker process: the session of the run it last worked for, by token.
 _WORKER_SESSION: tuple[str, Session] | None = None
@@ -72,12 +74,30 @@ def _first_line(error: BaseException) -> str:
     return text[0] if text else type(error).__name__
 
 
+def _unreachable(address: str, timeout: float = CONNECT_TIMEOUT_S) -> str | None:
+    """Why ``HOST:PORT`` (or ``ray://HOST:PORT``) takes no TCP connection within
+    ``timeout`` seconds, or None when it does (or names no port: ``auto``). Ray itself
+    retries an address that does not answer for many minutes."""
+    import socket
+
+    host, sep, port = address.removeprefix("ray://").rpartition(":")
+    if not sep or not port.isdigit():
+        return None
+    try:
+        socket.create_connection((host.strip("[]"), int(port)), timeout=timeout).close()
+    except OSError as e:
+        return e.strerror or type(e).__name__
+    return None
+
+
 def _connect(ray: Any, address: str | None, workers: int) -> bool:
     """Join the cluster at ``address`` or start a local Ray (module docstring); True
     when this call started or joined it (then :func:`assess_on_ray` leaves it at the
     end). ``ray.init`` replaces the SIGTERM handler: the caller's is put back."""
     if ray.is_initialized():
         return False
+    if address is not None and (why := _unreachable(address)) is not None:
+        raise DqafError(f"--ray-address {address}: no Ray cluster answers there ({why})")
     main = threading.current_thread() is threading.main_thread()
     previous = signal.getsignal(signal.SIGTERM) if main else None
     options: dict[str, Any] = {"log_to_driver": False, "logging_level": logging.WARNING}
