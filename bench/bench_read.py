@@ -9,7 +9,12 @@ prints:
 - a read of the same file cut short (the recorder killed near the end);
 - incremental reading: the cost of one poll that takes in ~30 new frames when the file
   is just starting, and when it is ~6 MB long. Equal costs (ratio ~1) mean a poll costs
-  what the new bytes cost, not what the file size costs.
+  what the new bytes cost, not what the file size costs;
+- the LeRobot reader on the 12 real episodes beside the project
+  (``../shared/data/g1_inspire_pick_bottle``, skipped when absent): opening the
+  dataset (its metadata), reading every episode's rows without and with the video
+  probe (per episode, best of ``--repeats``), and which pyarrow modules a read loads
+  (the parquet reader only: not its dataset and compute modules).
 """
 
 from __future__ import annotations
@@ -27,6 +32,7 @@ from dqaf_tui.simulate.recorder import RecorderWriter
 from dqaf_tui.sources.unitree_json import UnitreeLiveReader, read_unitree_episode
 
 CAMERAS = ("color_0", "color_1", "color_2", "color_3")
+REAL_DATA = Path(__file__).resolve().parents[2] / "shared" / "data" / "g1_inspire_pick_bottle"
 
 
 def write_episode(folder: Path, seconds: float, fps: float) -> list[int]:
@@ -86,6 +92,33 @@ def poll_cost(folder: Path, raw: bytes, sizes: list[int], first: int, n_new: int
     return best, stop - start
 
 
+def bench_lerobot(root: Path, repeats: int) -> None:
+    """The LeRobot figures of the module docstring."""
+    import subprocess
+    import sys
+
+    from dqaf_tui.sources.lerobot import LeRobotDataset
+
+    opened = best_of(repeats, lambda: LeRobotDataset(root))
+    ds = LeRobotDataset(root)
+    n = len(ds)
+    rows = best_of(repeats, lambda: [h.load() for h in LeRobotDataset(root, probe_videos=False)])
+    full = best_of(repeats, lambda: [h.load() for h in LeRobotDataset(root)])
+    cameras = sum(len(h.load().frames) for h in ds)
+    print(f"LeRobot, {n} real episodes ({cameras} with a video), best of {repeats}:")
+    print(f"  open (metadata): {opened * 1e3:6.2f} ms")
+    print(f"  rows only:       {rows / n * 1e3:6.2f} ms per episode")
+    print(f"  rows and videos: {full / n * 1e3:6.2f} ms per episode "
+          f"({(full - rows) / max(cameras, 1) * 1e3:.1f} ms per video probe)")
+    code = ("import sys; from dqaf_tui.sources.lerobot import LeRobotDataset; "
+            f"[h.load() for h in LeRobotDataset({str(root)!r}, probe_videos=False)]; "
+            "print(sorted(m for m in sys.modules if m.startswith('pyarrow.') "
+            "and m.count('.') == 1 and not m.startswith('pyarrow._')))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout.strip()
+    print(f"  pyarrow modules loaded by a read: {out}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--seconds", type=float, default=60.0)
@@ -136,6 +169,9 @@ def main() -> None:
         snap = best_of(args.repeats, live.episode)
         print(f"  episode() snapshot of all {n} frames: {snap * 1e3:.1f} ms")
         shutil.rmtree(root / "growing")
+    if (REAL_DATA / "meta" / "info.json").is_file():
+        print()
+        bench_lerobot(REAL_DATA, args.repeats)
 
 
 if __name__ == "__main__":

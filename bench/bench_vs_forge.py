@@ -1,7 +1,7 @@
 """``dqaf-tui analyze --no-vlm`` against Forge's ``forge quality`` on the same LeRobot dataset.
 
     python bench/bench_vs_forge.py [--episodes 100] [--runs 3] [--forge-venv DIR]
-                                   [--data DIR] [--keep DIR]
+                                   [--data DIR] [--keep DIR] [--against REV]
 
 1. Builds a LeRobot v2.1 dataset of ``--episodes`` episodes in a temporary folder (never
    inside the project) from the real episodes of ``--data`` (default: the 12 real G1
@@ -21,7 +21,9 @@
    - ``dqaf-tui analyze DATASET --json --no-vlm --jobs 1`` (one process);
    - ``dqaf-tui analyze DATASET --json --no-vlm`` (default worker processes);
 
-   and prints the wall times, episodes per second, the CPU seconds (user + system:
+   (with ``--against REV`` also ``analyze --jobs 1`` of the package as it was at git
+   revision ``REV``, exported to a temporary folder: before and after), and prints
+   the wall times, episodes per second, the CPU seconds (user + system:
    the figure to read on a busy machine) and the ratios Forge / dqaf-tui (target: at
    least 5x in one process). Both must have assessed every episode.
 """
@@ -115,21 +117,33 @@ def ensure_forge(venv: Path) -> Path:
     return forge
 
 
-def program_env() -> dict[str, str]:
+def program_env(tree: Path | None = None) -> dict[str, str]:
     """The environment of an installed program: its compiled modules are cached (pip
     compiles them at install; ``PYTHONDONTWRITEBYTECODE``, set on some machines, would
-    make every run of the project's editable install compile them again)."""
+    make every run of the project's editable install compile them again). With
+    ``tree``, the package of that folder first on ``PYTHONPATH``."""
     env = dict(os.environ)
     env.pop("PYTHONDONTWRITEBYTECODE", None)
+    if tree is not None:
+        env["PYTHONPATH"] = str(tree) + os.pathsep + env.get("PYTHONPATH", "")
     return env
 
 
-def timed(cmd: list[str], cwd: Path) -> tuple[float, float, bytes]:
+def export_tree(rev: str, dst: Path) -> Path:
+    """The project's tree at git revision ``rev``, exported to ``dst``."""
+    dst.mkdir(parents=True)
+    archive = subprocess.run(["git", "-C", str(HERE.parent), "archive", rev], check=True,
+                             capture_output=True).stdout
+    subprocess.run(["tar", "-x", "-C", str(dst)], input=archive, check=True)
+    return dst
+
+
+def timed(cmd: list[str], cwd: Path, tree: Path | None = None) -> tuple[float, float, bytes]:
     """Wall seconds of one whole process, the CPU seconds (user + system) of it and its
     children, and its stdout; fails loudly."""
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
-    p = subprocess.run(cmd, cwd=cwd, capture_output=True, env=program_env())
+    p = subprocess.run(cmd, cwd=cwd, capture_output=True, env=program_env(tree))
     wall = time.perf_counter() - t0
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
@@ -155,6 +169,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--data", type=Path, default=DEFAULT_DATA)
     ap.add_argument("--forge-venv", type=Path, default=DEFAULT_FORGE_VENV)
     ap.add_argument("--keep", type=Path, help="build the dataset here (reused if present)")
+    ap.add_argument("--against", metavar="REV",
+                    help="also time the package as it was at git revision REV (--jobs 1)")
     a = ap.parse_args(argv)
     if not (a.data / "meta" / "info.json").is_file():
         print(f"no LeRobot dataset at {a.data}: nothing to compare")
@@ -169,20 +185,27 @@ def main(argv: list[str] | None = None) -> int:
             print(f"dataset: {a.episodes} episodes, {frames} frames, from the "
                   f"{len(_jsonl(a.data / 'meta' / 'episodes.jsonl'))} of {a.data}")
         env_note = f"{os.cpu_count()} CPUs"
-        cmds = {
-            "forge quality": [str(forge), "quality", str(ds), "--export",
-                              str(tmp / "forge.json")],
-            "dqaf-tui --jobs 1": [str(dqaf), "analyze", str(ds), "--json", "--no-vlm",
-                                  "--jobs", "1"],
-            "dqaf-tui (default jobs)": [str(dqaf), "analyze", str(ds), "--json", "--no-vlm"],
+        py = str(Path(sys.executable))
+        cmds: dict[str, tuple[list[str], Path | None]] = {
+            "forge quality": ([str(forge), "quality", str(ds), "--export",
+                               str(tmp / "forge.json")], None),
+            "dqaf-tui --jobs 1": ([str(dqaf), "analyze", str(ds), "--json", "--no-vlm",
+                                   "--jobs", "1"], None),
+            "dqaf-tui (default jobs)": ([str(dqaf), "analyze", str(ds), "--json",
+                                         "--no-vlm"], None),
         }
+        if a.against:  # the package as it was, run from a neutral folder (tmp)
+            before = export_tree(a.against, tmp / "before")
+            cmds[f"dqaf-tui@{a.against} --jobs 1"] = (
+                [py, "-m", "dqaf_tui", "analyze", str(ds), "--json", "--no-vlm", "--jobs",
+                 "1"], before)
         walls: dict[str, list[float]] = {k: [] for k in cmds}
         cpus: dict[str, list[float]] = {k: [] for k in cmds}
-        for cmd in cmds.values():  # warm-up: compiled modules and file cache, both sides
-            timed(cmd, tmp)
+        for cmd, tree in cmds.values():  # warm-up: compiled modules and file cache
+            timed(cmd, tmp, tree)
         for _ in range(a.runs):
-            for name, cmd in cmds.items():
-                wall, cpu, out = timed(cmd, tmp)
+            for name, (cmd, tree) in cmds.items():
+                wall, cpu, out = timed(cmd, tmp, tree)
                 walls[name].append(wall)
                 cpus[name].append(cpu)
                 if name.startswith("dqaf"):
@@ -205,6 +228,10 @@ def main(argv: list[str] | None = None) -> int:
           f"{f / many:.1f}x with the default worker processes")
     print(f"ratio Forge / dqaf-tui (CPU, one process): "
           f"{cpu['forge quality'] / cpu['dqaf-tui --jobs 1']:.1f}x")
+    if a.against:
+        old = f"dqaf-tui@{a.against} --jobs 1"
+        print(f"before ({a.against}): {f / med[old]:.1f}x (wall), "
+              f"{cpu['forge quality'] / cpu[old]:.1f}x (CPU) in one process")
     return 0
 
 
