@@ -44,7 +44,7 @@ from typing import Self
 
 from dqaf_tui.store.locks import EpisodeClaim, WatchLock
 from dqaf_tui.store.rows import StoreError, UnknownEpisode, to_sql_time
-from dqaf_tui.store.schema import STORE_VERSION, migrate, user_version
+from dqaf_tui.store.schema import STORE_VERSION, add_auxiliary, migrate, user_version
 
 logger = logging.getLogger(__name__)
 
@@ -149,6 +149,7 @@ class Database:
             conn.execute("PRAGMA synchronous=NORMAL")
             conn.execute("PRAGMA foreign_keys=ON")
             migrate(conn)
+            add_auxiliary(conn)
         except sqlite3.DatabaseError as exc:
             conn.close()
             if lock is not None:

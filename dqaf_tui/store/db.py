@@ -14,13 +14,14 @@ import math
 from collections.abc import Collection
 from datetime import date, datetime, time, timedelta
 from pathlib import Path
+from time import monotonic
 from typing import TYPE_CHECKING, Any
 
 from dqaf_tui import __version__
 from dqaf_tui.episode import EpisodeState
 from dqaf_tui.store import decisions as decision_log
 from dqaf_tui.store.connection import Database
-from dqaf_tui.store.relink import find_move
+from dqaf_tui.store.relink import find_move, root_of, roots
 from dqaf_tui.store.rows import (
     AssessmentRow,
     DecisionAction,
@@ -40,6 +41,8 @@ _DECISIONS = "SELECT d.*, e.key AS key FROM decisions d JOIN episodes e ON e.id 
 _ENDINGS = (EpisodeState.COMPLETE, EpisodeState.ABORTED)
 
 logger = logging.getLogger(__name__)
+#: How long the roots of the stored episodes are trusted before being read again.
+_ROOTS_S = 30.0
 
 
 def episode_key(root: Path | str, path: Path | str) -> str:
@@ -95,6 +98,9 @@ class Store(Database):
     """The durable state of one recordings tree: ``Store.open(state_dir)`` opens
     ``state_dir/state.db`` (see :meth:`Database.open`)."""
 
+    _known_roots: set[str] | None = None
+    _roots_read: float = 0.0
+
     # ---- episodes ---------------------------------------------------------------
 
     def upsert_episode(self, key: str, path: Path | str, fingerprint: str, format: str,
@@ -139,6 +145,9 @@ class Store(Database):
                        duration_s = COALESCE(excluded.duration_s, duration_s),
                        frames = COALESCE(excluded.frames, frames)
                    RETURNING *""", params).fetchone()
+        root = root_of(key, str(params["path"]))
+        if root is not None and self._known_roots is not None:
+            self._known_roots.add(root)
         return EpisodeRow.from_sql(row)
 
     def set_state(self, key: str, state: EpisodeState | str, reason: str | None = None) -> None:
@@ -175,9 +184,17 @@ class Store(Database):
                 return self._relink(conn, key, path, fingerprint)
         return None if row is None else EpisodeRow.from_sql(row)
 
+    def _roots(self, conn: sqlite3.Connection) -> set[str]:
+        """The roots re-linking looks under: read once, kept up to date with this
+        Store's writes, and read again after :data:`_ROOTS_S` (other processes')."""
+        now = monotonic()
+        if self._known_roots is None or now - self._roots_read > _ROOTS_S:
+            self._known_roots, self._roots_read = roots(conn), now
+        return self._known_roots
+
     def _relink(self, conn: sqlite3.Connection, key: str, path: Path | str | None,
                 fp: str | None) -> EpisodeRow | None:
-        move = find_move(conn, key, path, fp)
+        move = find_move(conn, self._roots(conn), key, path, fp)
         if move is None:
             return None
         with self._write() as conn:  # re-checked: another process may have moved it

@@ -12,6 +12,9 @@ nothing is assessed again, and decisions stay current.
 Only folder and file episodes re-link (a row whose path ends with its key); episodes
 of a LeRobot dataset share the dataset's fingerprint and never do. Two gone episodes
 with the fingerprint (copies of one take, both moved) are ambiguous: none is chosen.
+
+Cost: the roots of the rows are read in one query and kept by the Store; an unknown
+key then costs one ``lstat``, one fingerprint and one indexed lookup per root.
 """
 
 from __future__ import annotations
@@ -23,10 +26,8 @@ from pathlib import Path
 
 from dqaf_tui.fingerprint import fingerprint
 
-# The roots of the stored rows: a row's path minus "/<key>" where the path ends so.
-_ROOTS = """SELECT DISTINCT substr(path, 1, length(path) - length(key) - 1) FROM episodes
-            WHERE length(path) > length(key) + 1 AND substr(path, -length(key)) = key
-              AND substr(path, -length(key) - 1, 1) = '/'"""
+#: Rows sharing one fingerprint beyond which it is no take's own (copies aside).
+_MOST = 8
 
 
 @dataclass(frozen=True)
@@ -39,24 +40,33 @@ class Move:
     path: str
 
 
+def root_of(key: str, path: str) -> str | None:
+    """The root of one row (``path`` minus ``/key``), None if ``path`` does not end so."""
+    tail = "/" + key
+    return path[:-len(tail)] if len(path) > len(tail) and path.endswith(tail) else None
+
+
+def roots(conn: sqlite3.Connection) -> set[str]:
+    """The recordings roots of the stored folder and file episodes."""
+    return {root for key, path in conn.execute("SELECT key, path FROM episodes")
+            if (root := root_of(str(key), str(path))) is not None}
+
+
 def _usable(key: str) -> bool:
     return bool(key) and key != "." and not key.startswith("/") \
-        and ".." not in Path(key).parts
+        and ".." not in key.split("/")
 
 
-def find_move(conn: sqlite3.Connection, key: str, path: Path | str | None = None,
-              fp: str | None = None) -> Move | None:
+def find_move(conn: sqlite3.Connection, known_roots: set[str], key: str,
+              path: Path | str | None = None, fp: str | None = None) -> Move | None:
     """The stored episode the unknown ``key`` is, moved (module docstring), or None.
 
-    ``path``: where the episode of ``key`` is (default: ``R/key`` under each known
-    root ``R`` that has it); ``fp`` its fingerprint if already computed. Reads only:
-    the caller updates the row (in a write transaction, checking nothing changed)."""
+    ``path``: where the episode of ``key`` is (default: ``R/key`` under each root of
+    ``known_roots``); ``fp`` its fingerprint if already computed. Reads only: the
+    caller updates the row (in a write transaction, checking that nothing changed)."""
     if not _usable(key):
         return None
-    if path is not None:
-        places = [Path(path)]
-    else:
-        places = [Path(root) / key for (root,) in conn.execute(_ROOTS) if root]
+    places = [Path(path)] if path is not None else [Path(r) / key for r in sorted(known_roots)]
     for place in places:
         if not os.path.lexists(place):
             continue
@@ -64,12 +74,12 @@ def find_move(conn: sqlite3.Connection, key: str, path: Path | str | None = None
             content = fp if fp is not None and path is not None else fingerprint(place)
         except (OSError, ValueError):
             continue
-        gone = [
-            Move(int(row[0]), row[1], key, str(place.absolute()))
-            for row in conn.execute(
-                "SELECT id, key, path FROM episodes WHERE fingerprint = ? AND key != ?",
-                (content, key))
-            if str(row[2]).endswith("/" + str(row[1])) and not os.path.lexists(row[2])]
+        same = conn.execute("SELECT id, key, path FROM episodes WHERE fingerprint = ? "
+                            "AND key != ? LIMIT ?", (content, key, _MOST + 1)).fetchall()
+        if len(same) > _MOST:  # not one take's content (files without their own times)
+            continue
+        gone = [Move(int(row[0]), row[1], key, str(place.absolute())) for row in same
+                if root_of(str(row[1]), str(row[2])) and not os.path.lexists(row[2])]
         if len(gone) == 1:
             return gone[0]
     return None

@@ -105,6 +105,21 @@ STORE_VERSION = len(MIGRATIONS)
 """The layout version this code reads and writes."""
 
 
+# Indexes that speed up queries without changing what the layout holds: made when a
+# writable store is opened (IF NOT EXISTS), in any layout version, and harmless to a
+# program that does not know them. A later migration must not create them again.
+AUXILIARY = [
+    # re-linking a moved folder looks its content up (dqaf_tui.store.relink)
+    "CREATE INDEX IF NOT EXISTS episodes_fingerprint ON episodes(fingerprint)",
+]
+
+
+def add_auxiliary(conn: sqlite3.Connection) -> None:
+    """Create the :data:`AUXILIARY` indexes missing (a migrated, writable database)."""
+    for statement in AUXILIARY:
+        conn.execute(statement)
+
+
 def user_version(conn: sqlite3.Connection) -> int:
     """The layout version recorded in the database file."""
     return int(conn.execute("PRAGMA user_version").fetchone()[0])
