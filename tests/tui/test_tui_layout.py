@@ -121,3 +121,25 @@ async def test_queue_keeps_its_decision_column_and_shows_its_sort_at_80x24(
         await pilot.resize_terminal(120, 40)
         await settle(pilot)
         assert [str(c.label) for c in table.columns.values()][1] == "task"
+
+
+async def test_a_resize_across_the_breakpoint_rebuilds_the_other_layout(
+        tmp_path: Path) -> None:
+    app = make_app(tmp_path, auto_open=False)
+    async with app.run_test(size=(120, 40)) as pilot:
+        await open_sample(app, pilot)
+        screen = app.screen
+        assert screen.query_one("#episode-body").has_class("-wide")
+        await pilot.resize_terminal(80, 24)
+        await settle(pilot)
+        assert app.screen is screen and screen.query_one("#episode-body").has_class("-narrow")
+        assert on_first_screen(app, "#metrics") and on_first_screen(app, "#evidence")
+        assert "undecided" in header(app)
+        await pilot.resize_terminal(120, 40)
+        for _ in range(100):
+            await pilot.pause(0.1)
+            if screen.query_one(TelemetryTraces).traces:
+                break
+        assert screen.query_one("#episode-body").has_class("-wide")
+        assert len(screen.query_one(TelemetryTraces).traces) == 4
+        assert on_first_screen(app, "#steps")
