@@ -102,3 +102,19 @@ def test_analyze_of_an_mcap_file_loads_mcap_but_not_pyarrow(tmp_path: Path,
     got = loaded("analyze", str(path), "--json", "--no-vlm")
     assert "mcap" in got
     assert not got & (NEVER - {"mcap", "mcap_ros2"} | {"pyarrow"}), got
+
+
+def test_each_command_parses_alone_and_help_lists_them_all() -> None:
+    """A command line that names its command builds that command's parser only: its
+    own help must still be there, and the full help must list every command."""
+    from dqaf_tui.cli import COMMANDS, build_parser, commands_needed
+
+    assert commands_needed(["report", "--json"]) == ["report"]
+    assert commands_needed(["--version"]) == []
+    assert commands_needed(["--help"]) is None and commands_needed([]) is None
+    full = build_parser().format_help()
+    for name in COMMANDS:
+        assert f"    {name}" in full
+        p = subprocess.run([sys.executable, "-m", "dqaf_tui", name, "--help"],
+                           capture_output=True, text=True, timeout=60)
+        assert p.returncode == 0 and p.stdout.startswith(f"usage: dqaf-tui {name} "), p.stderr
