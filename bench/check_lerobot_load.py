@@ -7,19 +7,22 @@ so it is not a dependency of dqaf-tui), e.g.::
     /work/lerobot-venv/bin/pip install torch==2.13.0 && /work/lerobot-venv/bin/pip install lerobot
     /work/lerobot-venv/bin/python bench/check_lerobot_load.py OUT [OUT ...]
 
-A v3.0 export is loaded as it is with ``LeRobotDataset(repo_id, root=OUT)``. lerobot 0.4
-loads v3.0 only (it refuses v2.1 with BackwardCompatibilityError); a v2.1 export is
-therefore converted first with lerobot's own ``convert_dataset_v21_to_v30`` (which reads
-the v2.1 layout: ``episodes.jsonl``, ``episodes_stats.jsonl``, ``tasks.jsonl``, one file
-per episode) in a temporary copy, then loaded the same way.
+Each export is loaded with ``LeRobotDataset(repo_id, root=OUT)`` by the installed
+lerobot in the format it reads: lerobot 0.4 reads v3.0 only (it refuses v2.1 with
+BackwardCompatibilityError), so a v2.1 export is first converted with lerobot's own
+``convert_dataset_v21_to_v30`` (which reads the v2.1 layout: ``episodes.jsonl``,
+``episodes_stats.jsonl``, ``tasks.jsonl``, one file per episode) in a temporary copy;
+lerobot 0.3 reads v2.1 directly (and then checks ``timestamp`` against ``1/fps``
+itself) and cannot read v3.0, which is reported as skipped.
 
 For every frame it checks: all features present, ``observation.state`` / ``action`` of
 the declared shape, each camera a (3, H, W) float image in [0, 1], ``timestamp ==
 frame_index / fps``, ``index`` running 0..N-1, a task text; per episode, the frames
-match ``length``, the episode's ``dqaf/...`` columns are readable, and its statistics
+match ``length``, the episode's ``dqaf/...`` columns are there, and its statistics
 equal those LeRobot's ``get_feature_stats`` computes over its rows (``std`` up to
-LeRobot's float32 rounding of its variance). Prints one line per
-dataset and exits 1 on the first failure.
+LeRobot's float32 rounding of its variance). Prints one line per dataset and exits 1
+on the first failure. Video is decoded with torchcodec when it loads (it needs the
+system's FFmpeg libraries), else with PyAV.
 """
 
 from __future__ import annotations
@@ -70,6 +73,14 @@ def check_stats(root: Path) -> int:
     tables = [pq.read_table(p) for p in sorted((root / "data").glob("*/*.parquet"))]
     rows = [r for p in sorted((root / "meta" / "episodes").glob("*/*.parquet"))
             for r in pq.read_table(p).to_pylist()]
+    legacy = root / "meta" / "episodes_stats.jsonl"
+    if not rows and legacy.is_file():  # v2.1: the same statistics, one JSON line each
+        for line in legacy.read_text().splitlines():
+            rec = json.loads(line)
+            row = {"episode_index": rec["episode_index"]}
+            for key, st in rec["stats"].items():
+                row.update({f"stats/{key}/{name}": v for name, v in st.items()})
+            rows.append(row)
     compared = 0
     for row in rows:
         e = row["episode_index"]
@@ -101,12 +112,15 @@ def check_stats(root: Path) -> int:
 
 
 def check(root: Path) -> str:
-    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+    from lerobot.datasets.lerobot_dataset import CODEBASE_VERSION, LeRobotDataset
 
     info = json.loads((root / "meta" / "info.json").read_text())
     version = info["codebase_version"]
+    if CODEBASE_VERSION == "v2.1" and version != "v2.1":
+        return f"{root}: {version}: skipped (this lerobot reads {CODEBASE_VERSION} only)"
     with tempfile.TemporaryDirectory() as tmp:
-        loaded_root = _convert_v21(root, Path(tmp)) if version == "v2.1" else root
+        convert = version == "v2.1" and CODEBASE_VERSION != "v2.1"
+        loaded_root = _convert_v21(root, Path(tmp)) if convert else root
         backend = _backend()
         t0 = time.perf_counter()
         ds = LeRobotDataset("local/export", root=loaded_root, video_backend=backend)
@@ -137,11 +151,11 @@ def check(root: Path) -> str:
             row = eps[k]
             assert row["length"] == lengths.get(k), (k, row["length"], lengths.get(k))
             extra = {c: row[c] for c in row if str(c).startswith("dqaf/")}
-            if version == "v3.0":
+            if version == "v3.0" or not convert:
                 assert "dqaf/score" in extra and "dqaf/decision" in extra, sorted(row)
         dt = time.perf_counter() - t0
         compared = check_stats(loaded_root)
-    return (f"{root}: {version} loaded by lerobot as v3.0 ({backend} video): "
+    return (f"{root}: {version} loaded by lerobot as {CODEBASE_VERSION} ({backend} video): "
             f"{ds.meta.total_episodes} episodes, {n} frames, {len(cams)} cameras read in "
             f"{dt:.1f} s, {compared} statistics equal to lerobot's: OK")
 
