@@ -13,6 +13,13 @@ with HTTP 200. Per-call delay and faults (status, a sleep beyond the client time
 replaced content, a mid-stream error, an unparseable body, failing after N calls).
 Every request is logged (:attr:`FakeOllama.requests`) with its times, and the largest
 number of chat requests in flight at once is kept (:attr:`FakeOllama.max_in_flight`).
+
+Run as a script it serves a demo stand-in for a station's Ollama (models ``vlm-test``
+and ``llm-test``) until interrupted: progress that walks through the plan at
+``--step-s`` seconds per step, feedback citing the evidence, after ``--vlm-s`` and
+``--feedback-s`` seconds:
+
+    python tests/ollama_server.py --port 11435 [--vlm-s 2] [--feedback-s 3] [--step-s 2.5]
 """
 
 from __future__ import annotations
@@ -374,8 +381,63 @@ def closed_port() -> int:
         return int(s.getsockname()[1])
 
 
+def paced_answer(step_s: float) -> Callable[[dict[str, Any]], str]:
+    """Answers for a demo: a semantic call at clip time ``t`` says the plan step
+    ``1 + t // step_s`` is ``(t % step_s) / step_s`` done (the last step at most 99 %);
+    any other call gets :func:`feedback_answer` (or a schema example)."""
+    import re
+
+    now_t = re.compile(r"now \(t = ([0-9.]+) s\)")
+
+    def answer(req: dict[str, Any]) -> str:
+        props = (req.get("format") or {}).get("properties", {})
+        if "subtask" in props:
+            n = len(props["subtask"]["enum"])
+            found = now_t.search(str(req["messages"][-1].get("content") or ""))
+            t = float(found.group(1)) if found else 0.0
+            step = min(n, 1 + int(t // step_s))
+            done = 99 if step == n and t >= n * step_s else int(100 * (t % step_s) / step_s)
+            return json.dumps({"subtask": step, "completion": done, "anomaly": False,
+                               "rationale": f"step {step} at t={t:.1f} s"})
+        if "items" in props:
+            return feedback_answer(req)
+        return json.dumps(example_for(req.get("format") or {}))
+
+    return answer
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Serve the demo stand-in (module docstring) until Ctrl-C."""
+    import argparse
+
+    ap = argparse.ArgumentParser(description="a loopback stand-in for Ollama (demo)")
+    ap.add_argument("--port", type=int, default=11435)
+    ap.add_argument("--vlm-s", type=float, default=2.0)
+    ap.add_argument("--feedback-s", type=float, default=3.0)
+    ap.add_argument("--step-s", type=float, default=2.5)
+    a = ap.parse_args(argv)
+    server = FakeOllama(answer=paced_answer(a.step_s), delay=lambda req: (
+        a.vlm_s if str(req.get("model", "")).startswith("vlm-test") else a.feedback_s))
+    handler = type("Handler", (_Handler,), {"fake": server})
+    httpd = ThreadingHTTPServer(("127.0.0.1", a.port), handler)
+    httpd.daemon_threads = True
+    print(f"stand-in Ollama on 127.0.0.1:{a.port} (models vlm-test, llm-test); Ctrl-C stops",
+          flush=True)
+    try:
+        httpd.serve_forever(0.1)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        httpd.server_close()
+    return 0
+
+
 @pytest.fixture
 def ollama_server() -> Iterator[FakeOllama]:
     """A running :class:`FakeOllama`, stopped after the test."""
     with FakeOllama() as server:
         yield server
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
