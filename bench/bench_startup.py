@@ -9,7 +9,7 @@ episode (``sample_episodes/pick_can/episode_0001``) and ``analyze`` of one LeRob
 episode without and with a video (episodes 0 and 1 of ``../shared/data/
 g1_inspire_pick_bottle``, when present), all ``--json --no-vlm``:
 
-- the wall time of the whole process (median of ``--runs``, after a warm-up run; with
+- the wall time of the whole process (best of ``--runs``, after a warm-up run; with
   compiled modules cached, as an installed program has them);
 - ``python -X importtime`` (the quietest of 3 runs): the total import time and the
   heaviest top-level packages (the sum of their modules' own import times), in ms.
@@ -35,7 +35,6 @@ from __future__ import annotations
 import argparse
 import math
 import os
-import statistics
 import subprocess
 import sys
 import tempfile
@@ -84,14 +83,15 @@ def run_env(tree: Path | None) -> dict[str, str]:
 
 
 def wall_time(argv: list[str], env: dict[str, str], runs: int) -> float:
-    """Median wall seconds of ``python -m dqaf_tui ARGV`` (output discarded)."""
+    """Best wall seconds of ``runs`` runs of ``python -m dqaf_tui ARGV`` (output
+    discarded): the program's own cost, whatever else the machine is doing."""
     times = []
     for _ in range(runs):
         t0 = time.perf_counter()
         subprocess.run([sys.executable, "-m", "dqaf_tui", *argv], env=env, check=True,
                        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, cwd=NEUTRAL_CWD)
         times.append(time.perf_counter() - t0)
-    return statistics.median(times)
+    return min(times)
 
 
 def import_times(argv: list[str], env: dict[str, str]) -> tuple[float, dict[str, float]]:
@@ -135,7 +135,7 @@ def bench_imports(runs: int, against: str | None) -> None:
                 total, per = min((import_times(argv, env) for _ in range(3)),
                                  key=lambda r: r[0])
                 top = sorted(per.items(), key=lambda kv: -kv[1])[:7]
-                print(f"  {name:>8}: {wall:5.2f} s wall, imports {total:4.0f} ms "
+                print(f"  {name:>8}: {wall:5.2f} s wall (best), imports {total:4.0f} ms "
                       f"({', '.join(f'{k} {v:.0f}' for k, v in top)})")
 
 
