@@ -34,6 +34,18 @@ class Executor:
     jobs: int = 0
     ray_address: str | None = None
 
+    def check(self) -> Executor:
+        """This executor, if it can run here: the Ray executor without Ray installed is
+        a one-line DqafError that says how to install it (found without importing it)."""
+        if self.kind == "ray":
+            import importlib.util
+
+            from dqaf_tui.batch.on_ray import missing_ray
+
+            if importlib.util.find_spec("ray") is None:
+                raise missing_ray()
+        return self
+
     def assess(self, session: Session, handles: Sequence[Handle]) -> Iterator[Result]:
         """The result of every handle, in input order. The local executor's workers
         are forked before this returns (anything the caller starts later is not in

@@ -59,13 +59,17 @@ CONNECT_TIMEOUT_S = 10.0
 _WORKER_SESSION: tuple[str, Session] | None = None
 
 
+def missing_ray() -> DqafError:
+    """The error of the Ray executor without Ray: one line that says how to install it."""
+    return DqafError(f"--executor ray needs Ray, which is not installed: {INSTALL_HINT}")
+
+
 def import_ray() -> ModuleType:
-    """The ``ray`` module, or a one-line DqafError that says how to install it."""
+    """The ``ray`` module, or :func:`missing_ray`'s error."""
     try:
         import ray
     except ImportError:
-        raise DqafError(f"--executor ray needs Ray, which is not installed: {INSTALL_HINT}"
-                        ) from None
+        raise missing_ray() from None
     return ray
 
 

@@ -112,14 +112,15 @@ def add_executor_option(p: argparse.ArgumentParser) -> None:
 
 def executor_of(args: argparse.Namespace) -> Executor:
     """The executor :func:`add_executor_option`'s options name (local without them);
-    ``--ray-address`` without ``--executor ray`` is a usage error."""
+    ``--ray-address`` without ``--executor ray`` is a usage error, ``--executor ray``
+    without Ray installed a one-line error that says how to install it."""
     from dqaf_tui.batch import Executor
 
     kind: ExecutorKind = "ray" if getattr(args, "executor", None) == "ray" else "local"
     address = getattr(args, "ray_address", None)
     if address is not None and kind != "ray":
         raise UsageError("--ray-address needs --executor ray")
-    return Executor(kind=kind, jobs=getattr(args, "jobs", 0) or 0, ray_address=address)
+    return Executor(kind=kind, jobs=getattr(args, "jobs", 0) or 0, ray_address=address).check()
 
 
 def _interrupt(signum: int, frame: FrameType | None) -> None:

@@ -136,12 +136,20 @@ def test_report_and_validate_refresh_on_ray(local_ray: Any, capsys, tmp_path: Pa
     assert stored["ray"] == stored["local"]
 
 
-def test_without_ray_one_line_says_how_to_install(capsys, monkeypatch) -> None:
+@pytest.mark.parametrize("command", ["analyze", "report", "validate"])
+def test_without_ray_one_line_says_how_to_install(capsys, monkeypatch, tmp_path: Path,
+                                                 command: str) -> None:
+    """Before any work (report and validate: even with nothing left to assess)."""
     monkeypatch.setitem(sys.modules, "ray", None)  # `import ray` raises ImportError
-    code = main(["analyze", str(SAMPLE / "episode_0001"), "--no-vlm", "--executor", "ray"])
+    tree = tmp_path / "pick_can"
+    shutil.copytree(SAMPLE, tree, copy_function=os.link)
+    extra = ["--labels", str(tree / "labels.csv")] if command == "validate" else []
+    code = main([command, str(tree), *extra, "--no-vlm", "--executor", "ray"])
     out, err = capsys.readouterr()
     assert code == 1 and out == ""
-    assert err.count("\n") == 1 and "pip install -e '.[ray]'" in err, err
+    assert err == "dqaf-tui: error: --executor ray needs Ray, which is not installed: " \
+        "pip install -e '.[ray]'\n"
+    assert not default_state_dir(tree).exists() or not _stored(tree)
 
 
 def test_ray_address_needs_the_ray_executor(capsys) -> None:
