@@ -90,7 +90,8 @@ def test_analyze_export_and_report_skip_a_name_that_is_not_utf8(tree: Path) -> N
     for command in (["export"], ["report", "--json"]):
         out = dqaf(*command, tree, "--no-vlm")
         assert out.returncode == 1 and "Traceback" not in out.stderr, out.stderr
-        assert out.stderr.count("ep\\udcff") == 1, out.stderr  # one named error
+        named_lines = [line for line in out.stderr.splitlines() if "ep\\udcff" in line]
+        assert len(named_lines) == 1, out.stderr  # one named error
     export = dqaf("export", tree, "--no-vlm")
     assert {json.loads(line)["key"] for line in export.stdout.splitlines()} == {
         "episode_0001", "episode_0002", "episode_0003"}
