@@ -192,7 +192,7 @@ def test_watch_refuses_a_2gb_data_json_at_once_and_assesses_the_rest(
         "episode_0001", "episode_0002", "episode_0003"}
     (failed,) = [e for e in seen if e["event"] == "state" and e["state"] == "failed"]
     assert failed["episode"] == "episode_0009"
-    assert "is 2.0 GB, more than the 268.4 MB a recording may hold" in failed["reason"]
+    assert "is 1.9 GiB, more than the 256 MiB a recording may hold" in failed["reason"]
     assert elapsed < 60
 
 

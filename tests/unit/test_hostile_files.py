@@ -140,7 +140,7 @@ def test_a_2gb_data_json_is_refused_unread_under_a_memory_limit(tmp_path: Path) 
     elapsed = time.monotonic() - t0
     assert out.returncode == 0, out.stderr
     lines = out.stdout.splitlines()
-    assert lines[:2] == [f"{tmp_path / 'ep' / 'data.json'}: is 2.0 GB, more than the 268.4 MB "
+    assert lines[:2] == [f"{tmp_path / 'ep' / 'data.json'}: is 1.9 GiB, more than the 256 MiB "
                          "a recording may hold: not read (not a teleoperation episode, or a "
                          "damaged file)"] * 2
     assert int(lines[2].split()[1]) < 300_000  # kB: the file was never read
