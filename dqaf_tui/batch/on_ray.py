@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import importlib
 import logging
 import os
 import signal
@@ -65,12 +66,13 @@ def missing_ray() -> DqafError:
 
 
 def import_ray() -> ModuleType:
-    """The ``ray`` module, or :func:`missing_ray`'s error."""
+    """The ``ray`` module, or :func:`missing_ray`'s error. Imported by name: Ray's API
+    is used untyped here (``Any``), so the type checker need not read Ray's sources,
+    nor have Ray installed."""
     try:
-        import ray
+        return importlib.import_module("ray")
     except ImportError:
         raise missing_ray() from None
-    return ray
 
 
 def _first_line(error: BaseException) -> str:
@@ -128,9 +130,7 @@ def _run_chunk(token: str, box: list[Any], cwd: str, handles: Sequence[Handle]
     run, by ``token``); ``cwd``: the caller's working directory, for relative paths."""
     global _WORKER_SESSION
     if _WORKER_SESSION is None or _WORKER_SESSION[0] != token:
-        import ray
-
-        _WORKER_SESSION = (token, ray.get(box[0]))
+        _WORKER_SESSION = (token, import_ray().get(box[0]))
     if cwd != os.getcwd() and os.path.isdir(cwd):
         os.chdir(cwd)
     return assess_chunk(_WORKER_SESSION[1], handles)
@@ -148,12 +148,11 @@ def assess_on_ray(session: Session, handles: Sequence[Handle], *,
     """The result of every handle, in input order, from Ray tasks (module docstring).
     Ray is imported now (a DqafError without it); the cluster is joined or started
     when the iteration begins."""
-    ray = import_ray()
+    ray: Any = import_ray()
     prepare(session, handles)  # notes and unreadable references, here, once
 
     def results() -> Iterator[Result]:
-        from ray.exceptions import RayError
-
+        ray_error: type[Exception] = importlib.import_module("ray.exceptions").RayError
         started = _connect(ray, address, workers)
         pending: deque[tuple[tuple[int, int], Any]] = deque()
         try:
@@ -176,7 +175,7 @@ def assess_on_ray(session: Session, handles: Sequence[Handle], *,
                 submit()
                 try:
                     chunk: list[Result] = ray.get(ref)
-                except RayError as e:
+                except ray_error as e:
                     print(f"warning: a Ray task failed ({_first_line(e)}): assessing its "
                           f"{b - a} episodes in this process", file=sys.stderr)
                     chunk = assess_chunk(session, handles[a:b])
