@@ -56,11 +56,13 @@ def exports(tmp_path_factory: pytest.TempPathFactory) -> list[str]:
 
 
 @pytest.mark.parametrize("which", sorted(PYTHONS))
-def test_lerobot_loads_every_frame(exports: list[str], tmp_path: Path, which: str) -> None:
+def test_lerobot_loads_every_frame(request: pytest.FixtureRequest, tmp_path: Path,
+                                   which: str) -> None:
     python = PYTHONS[which]
     if not python.is_file():
         pytest.skip(f"no Python with {which} at {python} (see bench/check_lerobot_load.py "
                     "for the environment)")
+    exports: list[str] = request.getfixturevalue("exports")
     done = subprocess.run([str(python), str(SCRIPT), *exports], capture_output=True,
                           text=True, timeout=900, cwd=tmp_path)
     assert done.returncode == 0, done.stdout[-2000:] + done.stderr[-2000:]
