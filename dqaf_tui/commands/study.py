@@ -1,10 +1,12 @@
 """``dqaf-tui report DIR``: study analytics per operator, task and feedback condition.
 
 Uses the assessments in DIR's store (``DIR/.dqaf`` or ``--state-dir``) and assesses
-whatever is missing or outdated first. Prints the paper's Table I per operator x task x
-condition (completion time, quality score, major errors as mean ± SEM; success rate;
-number of episodes) and the learning curves per operator (score, major errors,
-completion time by episode, with 5-episode trailing rolling averages) as sparkline rows.
+whatever is missing or outdated first (in forked workers, or as Ray tasks with
+``--executor ray [--ray-address ADDR]``: ``dqaf_tui.batch``; this process stores them).
+Prints the paper's Table I per operator x task x condition (completion time, quality
+score, major errors as mean ± SEM; success rate; number of episodes) and the learning
+curves per operator (score, major errors, completion time by episode, with 5-episode
+trailing rolling averages) as sparkline rows.
 
 - ``--json``: the whole table and the curves as one JSON object on stdout.
 - ``--plots OUT_DIR``: also writes one PNG and one SVG per operator (three panels).

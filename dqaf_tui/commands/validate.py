@@ -1,7 +1,8 @@
 """``dqaf-tui validate DIR --labels LABELS.csv``: agreement with expert labels.
 
 Uses the assessments in DIR's store (``DIR/.dqaf`` or ``--state-dir``), assessing
-whatever is missing or outdated first, and compares them with the labels
+whatever is missing or outdated first (in forked workers, or as Ray tasks with
+``--executor ray [--ray-address ADDR]``: ``dqaf_tui.batch``), and compares them with the labels
 (``episode,label[,cause,t_start,t_end]``, episode = folder relative to the labels
 file's folder, label ``good``/``bad``, one row per cause).
 
