@@ -26,6 +26,7 @@ The recording is never written to.
 from __future__ import annotations
 
 import os
+import time
 from collections import Counter
 from dataclasses import dataclass, field
 from itertools import chain, compress
@@ -414,12 +415,13 @@ class UnitreeLiveReader:
         self.tail = DataJsonTail(data, max_bytes=MAX_DATA_BYTES)
         self.rows = FrameRows(robot_hint=robot, path=data)
 
-    def poll(self) -> int:
-        """Read what was appended, chunk by chunk (the frames of each converted before
-        the next is read, so memory holds one chunk of text at a time). Raises
-        :class:`EpisodeReadError` when the file cannot be read or is larger than
-        :data:`MAX_DATA_BYTES`."""
+    def poll(self, budget_s: float | None = None) -> int:
+        """Read what was appended, one chunk of text in memory at a time; returns the
+        number of new frames. ``budget_s``: stop after the chunk that spends it, the
+        rest left to the next poll (:attr:`behind`); None reads all there is. Raises
+        :class:`EpisodeReadError` (unreadable, or over ``MAX_DATA_BYTES``)."""
         added = 0
+        deadline = None if budget_s is None else time.monotonic() + budget_s
         with paused_gc():
             while True:
                 try:
@@ -430,8 +432,14 @@ class UnitreeLiveReader:
                 except TooBig as e:
                     raise EpisodeReadError(self.tail.path, too_big(e.size, e.limit)) from None
                 added += self.rows.add(frames)
-                if not self.tail.behind:
+                if not self.tail.behind or (deadline is not None
+                                            and time.monotonic() >= deadline):
                     return added
+
+    @property
+    def behind(self) -> bool:
+        """The file holds bytes the last poll left unread (its budget was spent)."""
+        return self.tail.behind
 
     @property
     def terminated(self) -> bool:

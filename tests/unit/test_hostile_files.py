@@ -179,6 +179,15 @@ def test_a_large_file_is_polled_in_chunks_and_read_whole(tmp_path: Path) -> None
     reader.tail.chunk_bytes = 4096
     assert reader.poll() == 400 and reader.terminated  # one poll: every chunk
     assert (reader.episode().state == whole.state).all()
+    budgeted = UnitreeLiveReader(tmp_path / "ep")
+    budgeted.tail.chunk_bytes = 4096
+    first = budgeted.poll(budget_s=0.0)  # one chunk, then back to the caller
+    assert 0 < first < 400 and budgeted.behind and not budgeted.terminated
+    rest = 0
+    while budgeted.behind:
+        rest += budgeted.poll(budget_s=0.0)
+    assert first + rest == 400 and budgeted.terminated
+    assert (budgeted.episode().state == whole.state).all()
 
 
 # ---- still recording ----------------------------------------------------------------
