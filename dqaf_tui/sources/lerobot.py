@@ -130,7 +130,9 @@ class LeRobotDataset:
     def _rows(self, meta: EpisodeMeta) -> Any:
         """The pyarrow table of one episode's rows: the columns read are those the
         episode needs, through ``ParquetFile`` (``pq.read_table`` would load pyarrow's
-        dataset and compute modules, a tenth of a second, for one file)."""
+        dataset and compute modules, a tenth of a second, for one file), in this
+        thread (an episode's few columns gain nothing from pyarrow's thread pool, and
+        on a busy machine each hand-over to it waits for a CPU)."""
         import pyarrow.parquet as pq
 
         path = meta.data_file
@@ -141,7 +143,8 @@ class LeRobotDataset:
         else:
             with pq.ParquetFile(path) as pf:
                 names = set(pf.schema_arrow.names)
-                table = pf.read(columns=[c for c in _COLUMNS if c in names])
+                table = pf.read(columns=[c for c in _COLUMNS if c in names],
+                                use_threads=False)
             if self.is_v3:
                 self._table_cache = (path, table)
         if "episode_index" in table.column_names:

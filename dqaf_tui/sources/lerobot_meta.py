@@ -320,7 +320,7 @@ def read_tasks(root: Path) -> dict[int, str]:
     import pyarrow.parquet as pq
 
     with pq.ParquetFile(pq_path) as pf:
-        cols = pf.read().to_pydict()
+        cols = pf.read(use_threads=False).to_pydict()
     text = next((c for c in ("task", "__index_level_0__") if c in cols), None) or next(
         (c for c, v in cols.items() if c != "task_index" and v and isinstance(v[0], str)), None)
     if text is None or "task_index" not in cols:
@@ -375,7 +375,8 @@ def read_v3_episodes(root: Path, info: dict[str, Any], video_keys: list[str],
     for f in files:
         with pq.ParquetFile(f) as pf:
             names = set(pf.schema_arrow.names)
-            cols = pf.read(columns=[c for c in wanted if c in names]).to_pylist()
+            cols = pf.read(columns=[c for c in wanted if c in names],
+                           use_threads=False).to_pylist()
         for row in cols:
             data = fill(data_tpl, "data_path", chunk_index=row.get("data/chunk_index") or 0,
                         file_index=row.get("data/file_index") or 0)
