@@ -131,8 +131,9 @@ class LeRobotDataset:
         """The pyarrow table of one episode's rows: the columns read are those the
         episode needs, through ``ParquetFile`` (``pq.read_table`` would load pyarrow's
         dataset and compute modules, a tenth of a second, for one file), in this
-        thread (an episode's few columns gain nothing from pyarrow's thread pool, and
-        on a busy machine each hand-over to it waits for a CPU)."""
+        thread and without pre-buffering (an episode's few columns of a local file gain
+        nothing from pyarrow's thread pools, and on a busy machine each hand-over to
+        them waits for a CPU)."""
         import pyarrow.parquet as pq
 
         path = meta.data_file
@@ -141,7 +142,7 @@ class LeRobotDataset:
         if self._table_cache is not None and self._table_cache[0] == path:
             table = self._table_cache[1]
         else:
-            with pq.ParquetFile(path) as pf:
+            with pq.ParquetFile(path, pre_buffer=False) as pf:
                 names = set(pf.schema_arrow.names)
                 table = pf.read(columns=[c for c in _COLUMNS if c in names],
                                 use_threads=False)
