@@ -187,6 +187,18 @@ def test_usage_errors(tmp_path: Path, capsys) -> None:
                "--lerobot", taken) == 2
     assert "exists and is not empty" in capsys.readouterr().err
     assert (taken / "notes.txt").read_text() == "mine"
+    # an earlier export is replaced only when asked
+    first = tmp_path / "first"
+    assert run("export", SAMPLE, "--state-dir", state, "--no-vlm", "--no-video",
+               "--lerobot", first) == 0
+    assert run("export", SAMPLE, "--state-dir", state, "--no-vlm", "--no-video",
+               "--verdict", "pass", "--lerobot", first) == 2
+    capsys.readouterr()
+    assert run("export", SAMPLE, "--state-dir", state, "--no-vlm", "--no-video",
+               "--verdict", "pass", "--lerobot", first, "--overwrite") == 0
+    kept = json.loads((first / "meta" / "dqaf_manifest.json").read_text())["kept"]
+    assert kept and all(r["verdict"] == "pass" for r in kept)
+    assert not (tmp_path / ".first.partial").exists()
     # nothing accepted: no empty dataset, the reasons instead
     assert run("export", SAMPLE, "--state-dir", state, "--no-vlm", "--accepted",
                "--lerobot", tmp_path / "none") == 1
