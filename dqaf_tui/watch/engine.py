@@ -142,6 +142,7 @@ class Engine:
         for key in resumed:
             self.emit(StateChanged(key, state=EpisodeState.COMPLETE,
                                    reason="resumed after a restart"))
+        self._warn_remote()
         self._observer, self.observer_kind = start_observer(self.root, self._mark_dirty,
                                                             self.use_polling)
         self.rescan()
@@ -319,7 +320,7 @@ class Engine:
 
     def _describe_backends(self, d: Path) -> None:
         """Name the backends in use once per run (for the status bar)."""
-        if self.backends_status != "starting":
+        if self._backends is not None:
             return
         try:
             task, _ = self.session.task_for(d)
@@ -331,6 +332,19 @@ class Engine:
                     backends.semantic.name if backends.semantic else "none",
                     backends.feedback.name, "".join(f"; {n}" for n in backends.notes))
         self._refresh_backends()
+
+    def _warn_remote(self) -> None:
+        """Before any task's backends are known: say at once that the model server is
+        not on this machine (frames would leave the station)."""
+        from dqaf_tui.llm.config import is_local
+
+        models = self.session.models
+        if not models.enabled or is_local(models.server):
+            return
+        self.backends_status = (f"starting · REMOTE model server {models.server}: frames "
+                                "leave the station")
+        self.emit(BackendsChanged(None, semantic="none", feedback="none",
+                                  detail=self.backends_status))
 
     def _status_of(self, backends: Backends) -> str:
         models = self.session.models

@@ -96,3 +96,21 @@ def test_a_local_server_gets_no_warning() -> None:
         chosen = select_model_backends(Backends(), Task(name="p", plan=["a"]), ModelOptions(),
                                        settings, check_health(settings))
         assert not any("not on this machine" in n for n in chosen.notes)
+
+
+def test_the_watcher_says_at_start_that_the_server_is_remote(
+        remote_server: FakeOllama, tmp_path: Path) -> None:
+    from dqaf_tui.events import BackendsChanged, Event
+    from dqaf_tui.session import Session
+    from dqaf_tui.watch.engine import Engine
+
+    (tmp_path / "rec").mkdir()
+    seen: list[Event] = []
+    models = ModelOptions(enabled=True, host=remote_server.host, vlm_model="vlm-test")
+    engine = Engine(tmp_path / "rec", Session(models=models), state_dir=tmp_path / "state",
+                    on_event=seen.append)
+    engine.start()
+    engine.stop()
+    (status,) = [e.detail for e in seen if isinstance(e, BackendsChanged)]
+    assert f"REMOTE model server http://{remote_server.host}: frames leave" in status
+    assert engine.backends_status == status
