@@ -5,7 +5,8 @@
 - ``health``: is the server up, are the models there, does the VLM take images;
 - ``semantic``: :class:`~dqaf_tui.llm.semantic.VlmProgress` (``vlm:<model>``);
 - ``feedback``: :class:`~dqaf_tui.llm.feedback.LlmFeedback` (``llm:<model>``);
-- ``fallback``: ``with_fallback`` per stage, the episode deadline, the fallback log;
+- ``fallback``: ``with_fallback`` per stage, the fallback log;
+- ``guard``: the episode deadline shared by both stages, the per-server circuit breaker;
 - ``selection``: ``select_model_backends`` chooses the stages at start-up.
 
 Nothing is imported here, so importing the package costs nothing.
