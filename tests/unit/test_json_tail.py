@@ -132,7 +132,7 @@ def test_entries_that_are_not_objects():
 
 
 @pytest.mark.parametrize(("raw", "problem"), [
-    (b"garbage", "is not a JSON object (starts with 'garbage')"),
+    (b"garbage", "is not a JSON object (its first character is not '{')"),
     (b'{"data": 5}', "'data' is not an array"),
     (b'{"info": [1 2], "data": [', "the header value 'info' is malformed"),
     (b'{"info" 1}', "the top-level key 'info' is not followed by ':'"),
