@@ -92,6 +92,12 @@ class Breaker:
         with self._lock:
             return self._open_until is not None
 
+    @property
+    def skipping(self) -> bool:
+        """Open and within its cool-down: a model call now would be skipped."""
+        with self._lock:
+            return self._open_until is not None and self._clock() < self._open_until
+
     def status(self) -> str:
         """The breaker in words for a status line ('' when closed): ``models skipped
         until 14:32:05 (3 failed model calls in a row, last: timeout)``, or ``models:

@@ -201,3 +201,41 @@ def test_a_run_stopped_before_the_final_assessment_assesses_the_take_again(
         assert engine.store.episode(KEY).state == "assessed"
     finally:
         engine.stop()
+
+
+def test_no_provisional_assessment_while_the_model_server_is_skipped(tmp_path: Path) -> None:
+    from concurrent.futures import ThreadPoolExecutor
+
+    from ollama_server import closed_port
+
+    from dqaf_tui.analysis.feedback import TemplateFeedback
+    from dqaf_tui.analysis.pipeline import Backends, Context
+    from dqaf_tui.llm.client import OllamaClient
+    from dqaf_tui.llm.config import OllamaSettings
+    from dqaf_tui.llm.fallback import with_fallback
+    from dqaf_tui.llm.feedback import LlmFeedback
+    from dqaf_tui.llm.guard import Breaker
+    from dqaf_tui.sources.unitree_json import read_unitree_episode
+    from dqaf_tui.task import default_task
+    from dqaf_tui.watch.live import LiveAssessment
+
+    write_episode(EpisodeSpec(seed=5, images=False, duration=2.0), tmp_path / "ep")
+    episode = read_unitree_episode(tmp_path / "ep")
+    breaker = Breaker(max_failures=1)
+    client = OllamaClient(OllamaSettings(host=f"127.0.0.1:{closed_port()}"))
+    feedback = with_fallback(LlmFeedback(client, "llm-test"), TemplateFeedback(),
+                             breaker=breaker)
+    shown: list[object] = []
+    with ThreadPoolExecutor(1) as pool:
+        def live() -> LiveAssessment:
+            return LiveAssessment("ep", default_task(), Backends(feedback=feedback),
+                                  Context(), lambda e: None, pool)
+
+        live().finish(episode, provisional=shown.append)
+        assert len(shown) == 1  # the model owes the feedback: a provisional one first
+        breaker.failed("timeout", at_deadline=True)  # now the server is skipped
+        shown.clear()
+        report = live().finish(episode, provisional=shown.append)
+    assert shown == []  # nothing is pending: the final one at once
+    assert {f.source for f in report.feedback} == {"template"}
+    client.close()
