@@ -12,7 +12,10 @@
   from the caller's thread), so a SIGKILL of the command leaves no orphan behind; a
   worker whose parent is already gone when it starts exits at once.
 - **Stopped early** (Ctrl-C, SIGTERM made an interrupt, the caller closing the
-  iterator): the workers are killed, not waited for.
+  iterator): the chunks not started are cancelled and the workers end after the one
+  they are on (at most two chunks each). They are not killed: a worker killed while
+  it sends a result would leave half a message in the pool's pipe, and the pool's
+  thread would wait for the rest forever.
 - A worker that dies on its own leaves the rest to this process (with a warning).
 """
 
@@ -29,8 +32,6 @@ from dqaf_tui.batch.chunks import Result, assess_chunk, chunks, prepare, sequent
 from dqaf_tui.session import Session
 
 if TYPE_CHECKING:
-    from concurrent.futures import ProcessPoolExecutor
-
     from dqaf_tui.handles import Handle
 
 PARALLEL_FROM = 8
@@ -81,12 +82,14 @@ def die_with_parent(parent: int) -> None:
 
 
 def _worker_init(parent: int) -> None:
-    """Workers die with their parent, leave Ctrl-C and SIGTERM to it (it stops them),
-    and print nothing: their results go back to the parent, and their copies of
-    stdout/stderr stay untouched."""
+    """Workers die with their parent, leave Ctrl-C and SIGTERM to it (sent to the whole
+    process group, by a terminal or a service manager, they would kill a worker in the
+    middle of sending a result: the parent stops them between chunks), and print
+    nothing: their results go back to the parent, and their copies of stdout/stderr
+    stay untouched."""
     die_with_parent(parent)
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
     sys.stdout = sys.stderr = open(os.devnull, "w")  # noqa: SIM115 (until os._exit)
 
 
@@ -94,13 +97,6 @@ def _work(bounds: tuple[int, int]) -> list[Result]:
     assert _SHARED is not None
     session, handles = _SHARED
     return assess_chunk(session, handles[bounds[0]:bounds[1]])
-
-
-def _kill_workers(pool: ProcessPoolExecutor) -> None:
-    """Kill the pool's worker processes now (their chunks are not waited for)."""
-    for proc in list((pool._processes or {}).values()):
-        with contextlib.suppress(OSError, ValueError):  # already gone or closed
-            proc.kill()
 
 
 def _parallel(session: Session, handles: Sequence[Handle], jobs: int) -> Iterator[Result]:
@@ -122,24 +118,18 @@ def _parallel(session: Session, handles: Sequence[Handle], jobs: int) -> Iterato
     def collect() -> Iterator[Result]:
         global _SHARED
         done = 0
-        finished = False
         try:
             for chunk in results:
                 for res in chunk:
                     done += 1
                     yield res
-            finished = True
         except BrokenProcessPool:
             print("warning: a worker process died: assessing the rest in this process",
                   file=sys.stderr)
-            _kill_workers(pool)
             pool.shutdown(wait=True, cancel_futures=True)
             _SHARED = None
             yield from sequential(session, handles[done:])
-            finished = True
         finally:
-            if not finished:
-                _kill_workers(pool)
             pool.shutdown(wait=True, cancel_futures=True)
             _SHARED = None
 
