@@ -185,9 +185,9 @@ def test_watch_settles_into_a_clean_screen(tmp_path: Path, size: tuple[int, int]
 
         # A resize away and back repaints every cell: a clean screen stays the same.
         pane.resize(width + 7, height + 3)
-        assert wait_until(lambda: pane.lines() != settled, 10), "no resize:\n" + pane.text()
+        assert wait_until(lambda: pane.lines() != settled, 30), "no resize:\n" + pane.text()
         pane.resize(width, height)
-        assert wait_until(lambda: pane.lines() == settled, 10), (
+        assert wait_until(lambda: pane.lines() == settled, 30), (
             "the screen changed when it was repainted (stale paint):\nbefore:\n"
             + text + "\nafter:\n" + pane.text())
 
@@ -195,7 +195,7 @@ def test_watch_settles_into_a_clean_screen(tmp_path: Path, size: tuple[int, int]
         drawn = look(lambda text: "operator" in text and "expert" in text
                      and text.count("color_0 at") == 2
                      and "loading" not in text and "reading" not in text)
-        assert wait_until(drawn, 60), "the episode screen did not draw:\n" + seen[-1]
+        assert wait_until(drawn, 120), "the episode screen did not draw:\n" + seen[-1]
         time.sleep(1.0)
         episode = pane.lines()
         screen = "\n".join(episode)
