@@ -88,7 +88,8 @@ async def test_decision_evidence_and_segment_rows_fit_80x24(tmp_path: Path) -> N
         assert caption.y < 24 - 2, "the frames start on the first screen"
         await pilot.press("a")
         await settle(pilot)
-        assert "ACCEPT" in header(app), header(app)
+        assert "ACCEPT by ana" in header(app), header(app)
+        assert len(header(app)) <= 80, "the header is cut by the terminal"
         keys = list(app.screen.query("FooterKey"))
         palette = next(k for k in keys if k.has_class("-command-palette"))
         others = [k for k in keys if k is not palette]
