@@ -5,6 +5,8 @@ table and keeps the cursor on the same episode (or on the top row when it was th
 so with newest-first order the cursor follows the latest episode). Live progress only
 rewrites the state cell of its row (:meth:`QueueTable.show_live`).
 
+The state cell of a take assessed provisionally (the models' final assessment is
+pending, ``watch.provisional``) reads "◌ provisional" until the final one arrives.
 The verdict cell words the verdict as :mod:`~dqaf_tui.widgets.verdict_style` does
 (``cannot judge: redo`` without a score, ``pass, 2 to fix``); for a take that failed or
 stopped without an assessment it shows the beginning of the reason.
@@ -26,6 +28,7 @@ from textual.widgets import DataTable
 
 from dqaf_tui.episode import EpisodeState
 from dqaf_tui.events import LiveUpdate
+from dqaf_tui.watch.provisional import is_provisional
 from dqaf_tui.watch.queue_model import QueueRow
 from dqaf_tui.widgets.score_style import score_style
 from dqaf_tui.widgets.verdict_style import clip, failure_text, verdict_label
@@ -67,6 +70,9 @@ def state_cell(row: QueueRow, live: LiveUpdate | None, narrow: bool = False) -> 
         return Text("◌ analyzing", style="cyan")
     if row.state == EpisodeState.FAILED:
         return Text("✗ failed", style="bold red")
+    if row.state == EpisodeState.ASSESSED and row.report is not None \
+            and is_provisional(row.report):
+        return Text("◌ provisional", style="cyan")
     return Text(row.state, style=_STATE_STYLES.get(row.state, ""))
 
 

@@ -1,6 +1,7 @@
 """A provisional assessment (the take just ended; the models' final update and feedback
-are pending, ``watch.provisional``) reads "provisional" in the header and above the
-feedback, and the final one replaces it in place on the open episode screen."""
+are pending, ``watch.provisional``) reads "provisional" in the header, above the
+feedback and in the queue's state cell, and the final one replaces it in place on the
+open episode screen and in the queue."""
 
 from __future__ import annotations
 
@@ -11,6 +12,7 @@ from tui_fakes import make_app, make_assessment, settle
 from dqaf_tui.screens.episode import EpisodeScreen
 from dqaf_tui.watch.provisional import provisional_note
 from dqaf_tui.widgets.feedback_panel import FeedbackPanel
+from dqaf_tui.widgets.queue_table import QueueTable
 
 
 async def test_provisional_then_final_in_place(tmp_path: Path) -> None:
@@ -37,3 +39,19 @@ async def test_provisional_then_final_in_place(tmp_path: Path) -> None:
         assert "provisional" not in head and "q 7.9" in head
         shown = screen.query_one(FeedbackPanel).content
         assert "provisional" not in "\n".join(str(p) for p in shown.renderables)
+
+
+async def test_the_queue_marks_a_provisional_assessment(tmp_path: Path) -> None:
+    first = make_assessment("episode_0001", score=6.4)
+    first.provenance.notes.append(provisional_note(False, True))
+    app = make_app(tmp_path, auto_open=False)
+    async with app.run_test(size=(120, 40)) as pilot:
+        await settle(pilot)
+        app.engine.discover("episode_0001", state="complete")
+        app.engine.assess("episode_0001", first)
+        await settle(pilot)
+        table = app.screen.query_one(QueueTable)
+        assert str(table.get_cell("episode_0001", "state")) == "◌ provisional"
+        app.engine.assess("episode_0001", make_assessment("episode_0001", score=7.9))
+        await settle(pilot)
+        assert str(table.get_cell("episode_0001", "state")) == "assessed"
