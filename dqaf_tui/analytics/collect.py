@@ -19,6 +19,9 @@ storing it the way the watcher does (``upsert_episode(..., state=ANALYZING)`` th
 - **In progress**: an episode the store marks ``recording``/``analyzing`` whose files
   changed in the last :data:`QUIET_SECONDS` is left to the watcher and not counted.
 - An episode that cannot be read is marked ``failed`` with its reason and left out.
+- **Claims**: an episode to assess is claimed first (``Store.claim``), so a watcher or
+  another command on the same state folder does not assess it at the same time; one
+  claimed elsewhere counts as in progress. Claims end when the results are stored.
 - **Who assesses**: :func:`plan` lists the episodes to assess; an :data:`Assessor`
   (this process one by one, or the command's executor: forked workers, Ray tasks)
   returns their results in order; :func:`store_results` stores each as it comes. The
@@ -44,6 +47,7 @@ from dqaf_tui.report import Assessment, ReadFailure
 from dqaf_tui.session import Session
 from dqaf_tui.sources.recorder_activity import last_change_wall
 from dqaf_tui.store import Store, episode_key
+from dqaf_tui.store.locks import EpisodeClaim
 from dqaf_tui.task import Task
 
 if TYPE_CHECKING:
@@ -110,6 +114,7 @@ class _Pending:
     handle: EpisodeHandle
     fp: str
     task: Task
+    claim: EpisodeClaim | None = None
 
 
 @dataclass
@@ -126,35 +131,48 @@ class Refresh:
     def handles(self) -> list[EpisodeHandle]:
         return [p.handle for p in self.pending]
 
+    def release(self) -> None:
+        """End every claim still held. Idempotent."""
+        for p in self.pending:
+            if p.claim is not None:
+                p.claim.release()
+
 
 def plan(root: Path, session: Session, store: Store, *, reassess: bool = False,
-         episodes: EpisodeSelection | None = None) -> Refresh:
+         episodes: EpisodeSelection | None = None, follow_links: bool = False) -> Refresh:
     """Which episodes under ``root`` (of ``episodes`` if given) lack a current
     assessment (module docstring); those in progress and those that cannot be
     fingerprinted are noted (the latter marked failed). Raises DqafError when ``root``
-    holds no episode, UsageError when ``episodes`` cannot be selected there."""
+    holds no episode, UsageError when ``episodes`` cannot be selected there.
+    ``follow_links``: follow symbolic links that lead out of ``root``."""
     root = Path(root).resolve()
     if not root.exists():
         raise UsageError(f"{root}: no such folder")
     keys = _Keys(root, store)
     out = Refresh()
-    for handle in discover_all([root], session, episodes):
-        if isinstance(handle, FailedHandle):
-            raise handle.error
-        key = keys(Path(handle.path), handle.format, handle.id)
-        out.order.append(key)
-        try:
-            _classify(key, handle, session, store, reassess, out)
-        except (DqafError, OSError) as e:
-            message = str(e)
-            out.collected.failures.append((key, message))
-            _mark_failed(store, key, handle, message)
+    try:
+        for handle in discover_all([root], session, episodes, follow_links=follow_links):
+            if isinstance(handle, FailedHandle):
+                raise handle.error
+            key = keys(Path(handle.path), handle.format, handle.id)
+            out.order.append(key)
+            try:
+                _classify(key, handle, session, store, reassess, out)
+            except (DqafError, OSError) as e:
+                message = str(e)
+                out.collected.failures.append((key, message))
+                _mark_failed(store, key, handle, message)
+    except BaseException:
+        out.release()
+        raise
     return out
 
 
 def _classify(key: str, handle: EpisodeHandle, session: Session, store: Store,
               reassess: bool, out: Refresh) -> None:
-    """Note ``key`` as in progress, current, or to assess."""
+    """Note ``key`` as in progress, current, or to assess (claimed)."""
+    if handle.refused is not None:
+        raise handle.refused
     path = Path(handle.path)
     row = store.episode(key)
     if row is not None and row.state in _BUSY_STATES and path.is_dir() \
@@ -168,7 +186,11 @@ def _classify(key: str, handle: EpisodeHandle, session: Session, store: Store,
             and not _thresholds_changed(latest.report, task):
         out.current.add(key)
         return
-    out.pending.append(_Pending(key, handle, fp, task))
+    claim = None if store.read_only else store.claim(key)
+    if claim is None and not store.read_only:  # another process assesses it now
+        out.collected.in_progress.append(key)
+        return
+    out.pending.append(_Pending(key, handle, fp, task, claim))
 
 
 def one_by_one(session: Session, handles: Sequence[Handle]
@@ -196,21 +218,26 @@ def store_results(refresh: Refresh, results: Iterable[Assessment | ReadFailure],
     out = refresh.collected
     done = set(refresh.current)
     count = 0
-    for pending, result in zip(refresh.pending, results, strict=False):
-        count += 1
-        key, handle = pending.key, pending.handle
-        if progress is not None:
-            progress(key)
-        if isinstance(result, ReadFailure):
-            out.failures.append((key, result.error))
-            _mark_failed(store, key, handle, result.error)
-            continue
-        store.upsert_episode(key, handle.path, pending.fp, result.episode.format,
-                             task=pending.task.name, operator=session.operator,
-                             state=EpisodeState.ANALYZING)
-        store.add_assessment(key, result.model_dump(mode="json"), pending.fp)
-        out.assessed.append(key)
-        done.add(key)
+    try:
+        for pending, result in zip(refresh.pending, results, strict=False):
+            count += 1
+            key, handle = pending.key, pending.handle
+            if progress is not None:
+                progress(key)
+            if isinstance(result, ReadFailure):
+                out.failures.append((key, result.error))
+                _mark_failed(store, key, handle, result.error)
+            else:
+                store.upsert_episode(key, handle.path, pending.fp, result.episode.format,
+                                     task=pending.task.name, operator=session.operator,
+                                     state=EpisodeState.ANALYZING)
+                store.add_assessment(key, result.model_dump(mode="json"), pending.fp)
+                out.assessed.append(key)
+                done.add(key)
+            if pending.claim is not None:
+                pending.claim.release()
+    finally:
+        refresh.release()
     if count != len(refresh.pending):
         raise DqafError(f"{len(refresh.pending)} episodes to assess, {count} results")
     out.keys = [k for k in refresh.order if k in done]
@@ -220,12 +247,13 @@ def store_results(refresh: Refresh, results: Iterable[Assessment | ReadFailure],
 def collect(root: Path, session: Session, store: Store, *, reassess: bool = False,
             progress: Progress | None = None,
             episodes: EpisodeSelection | None = None,
-            assessor: Assessor | None = None) -> Collected:
+            assessor: Assessor | None = None, follow_links: bool = False) -> Collected:
     """Assess into ``store`` every episode under ``root`` (of ``episodes`` if given)
     without a current assessment (see the module docstring): :func:`plan`, then
     ``assessor`` (default :func:`one_by_one`; a command passes its executor's), then
     :func:`store_results`. Raises as :func:`plan` does."""
-    refresh = plan(root, session, store, reassess=reassess, episodes=episodes)
+    refresh = plan(root, session, store, reassess=reassess, episodes=episodes,
+                   follow_links=follow_links)
     results = (assessor or one_by_one)(session, refresh.handles)
     return store_results(refresh, results, session, store, progress)
 

@@ -38,6 +38,7 @@ from dqaf_tui.commands.common import (
     add_assessing_options,
     add_episodes_option,
     add_executor_option,
+    add_follow_links_option,
     executor_of,
     session_from_args,
     sigterm_as_interrupt,
@@ -60,6 +61,7 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
     add_assessing_options(p)
     add_episodes_option(p)
     add_executor_option(p)
+    add_follow_links_option(p)
     p.set_defaults(run=run)
 
 
@@ -89,7 +91,8 @@ def _run(args: argparse.Namespace) -> int:
     written: set[str] = set()
     failures = 0
     session = session_from_args(args)
-    handles = list(discover_all(args.paths, session, args.episodes))
+    handles = list(discover_all(args.paths, session, args.episodes,
+                               follow_links=args.follow_links))
     # Everything alive now (modules, the task, the handles) lives until the end: the
     # garbage collector need not traverse it again on every collection, nor the
     # workers copy it (their copy-on-write pages stay shared).

@@ -20,6 +20,7 @@ from typing import TYPE_CHECKING
 from dqaf_tui.analytics.collect import Collected, plan, store_results
 from dqaf_tui.commands.common import (
     add_episodes_option,
+    add_follow_links_option,
     add_model_options,
     checked_task_file,
     executor_of,
@@ -47,6 +48,7 @@ def add_store_options(p: argparse.ArgumentParser, task_help: str | None = None,
         "task file for episodes still to assess (default: task.toml next to the episodes)"))
     add_episodes_option(p)
     add_model_options(p)
+    add_follow_links_option(p)
 
 
 def session_for(args: argparse.Namespace, task_file: Path | None) -> Session:
@@ -80,7 +82,8 @@ def collect_records(args: argparse.Namespace, task_file: Path | None = None,
     session = session_for(args, task_file)
     with sigterm_as_interrupt(), Store.open(state_dir_of(args.dir, args.state_dir)) as store:
         refresh = plan(args.dir, session, store, reassess=args.reassess,
-                       episodes=getattr(args, "episodes", None))
+                       episodes=getattr(args, "episodes", None),
+                       follow_links=getattr(args, "follow_links", False))
         # before the progress line: forked workers start without it
         results = executor.assess(session, refresh.handles) if refresh.pending else iter(())
         with ProgressReporter(enabled=sys.stderr.isatty()) as progress:

@@ -98,6 +98,14 @@ EXECUTOR_HELP = ("where the per-episode work runs: local (this process, or forke
                  "needs pip install -e '.[ray]')")
 
 
+def add_follow_links_option(p: argparse.ArgumentParser) -> None:
+    """``--follow-links``: read symbolic links that lead out of the folders given
+    (``dqaf_tui.sources.detect``: by default they are reported, not read)."""
+    p.add_argument("--follow-links", action="store_true",
+                   help="follow symbolic links that lead out of the folders given "
+                        "(default: reported, not read)")
+
+
 def add_executor_option(p: argparse.ArgumentParser) -> None:
     """``--executor {local,ray}`` and ``--ray-address ADDR`` (``dqaf_tui.batch``);
     :func:`executor_of` maps them (and ``--jobs``, where the command has it)."""

@@ -36,6 +36,7 @@ from typing import TYPE_CHECKING
 
 from dqaf_tui.analytics.manifest import FORMATS
 from dqaf_tui.commands.collect import add_store_options, collect_records, session_for
+from dqaf_tui.commands.common import add_executor_option
 from dqaf_tui.commands.state_log import logged
 from dqaf_tui.errors import UsageError
 
@@ -72,6 +73,7 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
     p.add_argument("--overwrite", action="store_true",
                    help="with --lerobot: replace an earlier export in OUT")
     add_store_options(p, task_help=TASK_HELP, task_metavar="T")
+    add_executor_option(p)
     p.set_defaults(run=run)
 
 
