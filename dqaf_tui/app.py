@@ -348,6 +348,10 @@ class DqafApp(App[int]):
     # ---- decisions --------------------------------------------------------------
 
     def decide(self, key: str, action: str) -> None:
+        """Record ``action`` on ``key``, on the assessment on screen now (a provisional
+        one while the models' final one is pending), even if the final one arrives
+        while the redo dialog is open."""
+        seen = getattr(self.model.rows.get(key), "assessment_id", None)
         if self.engine is None:
             self.notify("not ready: the engine has not started", severity="warning")
         elif not self.operator:  # escape left the prompt at start: a decision needs a name
@@ -359,27 +363,27 @@ class DqafApp(App[int]):
                         title=f"accept {key}", severity="warning")
         elif action == "redo":
             self.push_screen(RedoReasonPrompt(key),
-                             lambda reason: self._redo_with(key, reason))
+                             lambda reason: self._redo_with(key, reason, seen))
         else:
-            self._record(key, action)
+            self._record(key, action, seen)
 
-    def _redo_with(self, key: str, reason: str | None) -> None:
+    def _redo_with(self, key: str, reason: str | None, seen: int | None) -> None:
         """The redo dialog's answer: None (escape) records nothing; "" is no reason."""
         if reason is not None:
-            self._record(key, "redo", reason or None)
+            self._record(key, "redo", seen, reason or None)
 
     @work(group="decide", exit_on_error=False)
-    async def _record(self, key: str, action: str, reason: str | None = None) -> None:
-        row = self.model.rows.get(key)
-        shown = row is not None and row.assessment_id is not None \
-            and self._shown.get(key) == row.assessment_id
+    async def _record(self, key: str, action: str, seen: int | None,
+                      reason: str | None = None) -> None:
+        shown = seen is not None and self._shown.get(key) == seen
         engine, operator = self.engine, self.operator
         if engine is None or operator is None:  # decide() checked both before the dialog
             return
         async with self._decide_lock:
             try:
                 await asyncio.to_thread(engine.decide, key, action, operator,
-                                        reason=reason, feedback_shown=shown)
+                                        reason=reason, feedback_shown=shown,
+                                        assessment_id=seen)
             except Exception as exc:  # nothing to undo, a store error: tell, never crash
                 logger.warning("%s %s: %s", action, key, exc,
                                exc_info=not isinstance(exc, DqafError))  # a bug: its trace

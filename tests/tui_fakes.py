@@ -88,9 +88,13 @@ class FakeEngine:
         self.store.close()
 
     def decide(self, key: str, action: str, operator: str, reason: str | None = None,
-               feedback_shown: bool = False) -> int:
+               feedback_shown: bool = False, assessment_id: int | None = None) -> int:
+        if assessment_id is None:
+            latest = self.store.latest_assessment(key)
+            assessment_id = latest.id if latest else None
         return self.store.record_decision(key, action, operator, task=self.task,
-                                          reason=reason, feedback_shown=feedback_shown)
+                                          reason=reason, feedback_shown=feedback_shown,
+                                          assessment_id=assessment_id)
 
     # ---- what the watcher and the analysis would do -----------------------------
 

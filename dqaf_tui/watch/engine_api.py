@@ -37,8 +37,9 @@ class StationEngine(Protocol):
         ...
 
     def decide(self, key: str, action: str, operator: str, reason: str | None = None,
-               feedback_shown: bool = False) -> int:
-        """Append the operator's decision on ``key``'s latest assessment; its row id."""
+               feedback_shown: bool = False, assessment_id: int | None = None) -> int:
+        """Append the operator's decision on ``key``: on ``assessment_id`` (the one on
+        screen), else on its latest assessment. Returns the decision's row id."""
         ...
 
 

@@ -55,3 +55,29 @@ async def test_the_queue_marks_a_provisional_assessment(tmp_path: Path) -> None:
         app.engine.assess("episode_0001", make_assessment("episode_0001", score=7.9))
         await settle(pilot)
         assert str(table.get_cell("episode_0001", "state")) == "assessed"
+
+
+async def test_a_decision_records_the_assessment_on_screen(tmp_path: Path) -> None:
+    """The operator presses redo on the provisional assessment; the final one lands
+    while the reason dialog is open: the decision is on the provisional one, the one
+    the operator judged (the store keeps both)."""
+    first = make_assessment("episode_0001", score=6.4)
+    first.provenance.notes.append(provisional_note(True, True))
+    app = make_app(tmp_path)
+    async with app.run_test(size=(120, 40)) as pilot:
+        await settle(pilot)
+        app.engine.discover("episode_0001", state="complete")
+        seen = app.engine.assess("episode_0001", first)
+        await settle(pilot)
+        await pilot.press("r")
+        await settle(pilot)
+        final = app.engine.assess("episode_0001", make_assessment("episode_0001", score=7.9))
+        await settle(pilot)
+        await pilot.press(*"jerky", "enter")
+        await settle(pilot)
+        [decision] = app.engine.store.decisions("episode_0001")
+        assert final != seen
+        assert (decision.action, decision.assessment_id) == ("redo", seen)
+        await pilot.press("a")  # now on the final one, on screen
+        await settle(pilot)
+        assert app.engine.store.decisions("episode_0001")[-1].assessment_id == final
