@@ -18,12 +18,16 @@ may land in a backup out of order.
 The log never reaches the terminal (the TUI owns it): the package's logger has a
 ``NullHandler`` (``dqaf_tui/__init__.py``), so without a file nothing is printed
 either. When the file cannot be opened (a read-only folder, a full disk) the command
-goes on without a log; ``warn``, if given, is told once why.
+goes on without a log; ``warn``, if given, is told once why. A file that stops taking
+lines later (the disk filled up) costs those lines, never a traceback on the terminal:
+``warn`` is told once.
 """
 
 from __future__ import annotations
 
+import contextlib
 import logging
+import sys
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from logging.handlers import RotatingFileHandler
@@ -37,7 +41,20 @@ FORMAT = "%(asctime)s %(process)d %(threadName)s %(levelname)s %(name)s: %(messa
 
 
 class _StateLog(RotatingFileHandler):
-    """The handler :func:`start_logging` installs (its class tells it from others')."""
+    """The handler :func:`start_logging` installs (its class tells it from others').
+    A record it cannot write is dropped; ``warn`` hears of the first one."""
+
+    warn: Callable[[str], None] | None = None
+    _failed = False
+
+    def handleError(self, record: logging.LogRecord) -> None:
+        if self._failed:
+            return
+        self._failed = True
+        if self.warn is not None:
+            reason = sys.exc_info()[1]
+            self.warn(f"cannot write the log {self.baseFilename} ({reason}): "
+                      "going on without it")
 
 
 _saved_level: int | None = None
@@ -68,6 +85,7 @@ def start_logging(state_dir: Path | str,
         if warn is not None:
             warn(f"cannot write the log {path} ({exc.strerror or exc}): running without it")
         return None
+    handler.warn = warn
     handler.setLevel(logging.INFO)
     handler.setFormatter(logging.Formatter(FORMAT))
     logging.getLogger().addHandler(handler)
@@ -84,7 +102,8 @@ def stop_logging() -> None:
     global _saved_level
     for h in _installed():
         logging.getLogger().removeHandler(h)
-        h.close()
+        with contextlib.suppress(OSError):  # a full disk cannot flush what is left
+            h.close()
     if _saved_level is not None:
         logging.getLogger(PACKAGE).setLevel(_saved_level)
         _saved_level = None

@@ -216,3 +216,25 @@ def test_a_model_call_replaced_by_the_fallback_is_logged_once_with_its_traceback
     (record,) = [r for r in caplog.records if r.name == "dqaf_tui.llm.fallback"]
     assert record.levelno == logging.ERROR and "ep1 at t = 1 s" in record.getMessage()
     assert record.exc_info is not None and record.exc_info[0] is KeyError
+
+
+def test_a_log_that_stops_taking_lines_costs_them_and_one_warning(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """The disk fills up under a running command: ``/dev/full`` takes the file's open
+    but fails every write. No traceback reaches the terminal, ``warn`` hears it once,
+    and stopping the log (which flushes) does not raise."""
+    if not Path("/dev/full").exists():
+        pytest.skip("no /dev/full on this system")
+    (tmp_path / "state").mkdir()
+    (tmp_path / "state" / LOG_NAME).symlink_to("/dev/full")
+    told: list[str] = []
+    assert start_logging(tmp_path / "state", warn=told.append) is not None
+    try:
+        log = logging.getLogger("dqaf_tui.watch.engine")
+        for i in range(3):
+            log.warning("line %d", i)
+    finally:
+        stop_logging()
+    err = capsys.readouterr().err
+    assert "Traceback" not in err and "Logging error" not in err, err
+    assert len(told) == 1 and "No space left on device" in told[0], told
