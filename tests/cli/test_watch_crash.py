@@ -40,6 +40,7 @@ from dqaf_tui.simulate import EpisodeSpec, simulate, write_episode
 from dqaf_tui.simulate.recorder import RecorderWriter
 from dqaf_tui.store import Store, episode_key
 from dqaf_tui.watch.discovery import scan
+from dqaf_tui.watch.provisional import is_provisional
 
 pytestmark = pytest.mark.slow
 
@@ -208,9 +209,13 @@ def test_watcher_killed_at_random_moments_loses_and_corrupts_nothing(tmp_path: P
                 assert history == []
                 continue
             assert row.state == "assessed", (key, row.state)
-            assert len(history) == 1, f"{key} analyzed {len(history)} times"
-            assert history[0].fingerprint == fingerprint(keys[key]) == row.fingerprint, key
-            report = history[0].report
+            # a take recorded while watching may also hold its provisional assessment,
+            # stored before the final one (watch.provisional): one final assessment each
+            final = [h for h in history if not is_provisional(h.report)]
+            assert len(final) == 1, f"{key} analyzed {len(final)} times"
+            assert history[-1] is final[0], f"{key}: a provisional assessment is the latest"
+            assert final[0].fingerprint == fingerprint(keys[key]) == row.fingerprint, key
+            report = final[0].report
             assert report["episode"]["frames"] == frames[key], key
             assert report["episode"]["status"] == ("aborted" if key == ABORTED
                                                    else "complete"), key
