@@ -101,17 +101,38 @@ def example_for(schema: dict[str, Any]) -> Any:
     return None
 
 
+# the scripted model's words (a demo reads them): what it saw, what to change
+_WHAT = {"gripper_chatter": "The hand opened and closed repeatedly",
+         "ldlj": "The arm moved in jerky corrections",
+         "static_fraction": "The arms stood still",
+         "action_saturation": "A joint was driven to its limit",
+         "idle_lead_in": "The arm waited before starting",
+         "idle_lead_out": "The arm rested before the recording stopped"}
+_CHANGE = {"gripper_chatter": "Close the hand once, fully, and hold it until the object is "
+                              "set down.",
+           "ldlj": "Move in one steady motion: speed up gently, slow down as you arrive.",
+           "static_fraction": "Keep the motion going; plan the next move while moving.",
+           "action_saturation": "Work from a more central posture so no joint hits its stop.",
+           "idle_lead_in": "Start moving soon after the recording starts.",
+           "idle_lead_out": "Stop the recording once the arm is back at rest."}
+
+
 def feedback_answer(req: dict[str, Any]) -> str:
-    """A valid feedback answer: one item per evidence item (as many as the schema allows)
-    citing it with its window, or one minor item for the whole episode. The window is
-    bounded by the schema's limit (the prompt's ``duration_s`` is rounded)."""
+    """A valid feedback answer: one item per evidence item that is not an idle end (as
+    many as the schema allows) citing it with its window in plain words, or one minor
+    item for the whole episode. The window is bounded by the schema's limit (the
+    prompt's ``duration_s`` is rounded)."""
     payload = json.loads(req["messages"][1]["content"])
     items_schema = req["format"]["properties"]["items"]
     hi = items_schema["items"]["properties"]["t_end"]["maximum"]
-    items = [{"what": f"{e['metric']} {e['status']}", "subtask": e.get("subtask"),
+    cited = [e for e in payload["evidence"] if e["status"] != "info"] or payload["evidence"]
+    items = [{"what": f"{_WHAT.get(e['metric'], e['metric'])} from {e['t_start']:.1f} s "
+                      f"to {e['t_end']:.1f} s ({e['status']})",
+              "subtask": e.get("subtask"),
               "t_start": min(e["t_start"], hi), "t_end": min(e["t_end"], hi),
-              "change": "move steadily", "evidence": [e["id"]], "severity": e["severity"]}
-             for e in payload["evidence"][:items_schema["maxItems"]]]
+              "change": _CHANGE.get(e["metric"], "Keep the motion smooth and continuous."),
+              "evidence": [e["id"]], "severity": e["severity"]}
+             for e in cited[:items_schema["maxItems"]]]
     return json.dumps({"items": items or [{
         "what": "no problem seen", "subtask": None, "t_start": 0.0, "t_end": hi,
         "change": "keep going like this", "evidence": [], "severity": "minor"}]})
