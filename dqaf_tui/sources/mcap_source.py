@@ -128,6 +128,10 @@ def _scan(path: Path, topics: McapTopics | None) -> _Scan:
     with open(path, "rb") as f:
         size = os.fstat(f.fileno()).st_size
         end = _MAGIC_SIZE
+        first = os.pread(f.fileno(), 1, _MAGIC_SIZE)
+        if first and first != b"\x01":  # an MCAP file begins with its Header record (0x01)
+            raise EpisodeReadError(path, "is not MCAP (no header record after the magic "
+                                         "bytes)")
         try:
             for rec in StreamReader(f, emit_chunks=True).records:
                 start, end = end, f.tell()
