@@ -186,6 +186,15 @@ def test_not_mcap_is_a_read_error(tmp_path: Path, content: bytes) -> None:
         read_mcap_episode(path)
 
 
+def test_valid_magic_then_zeros_is_refused_at_the_first_record(tmp_path: Path) -> None:
+    """The magic bytes, then 5 MB of zeros: no Header record follows the magic, so the
+    file is refused there instead of being walked to its end as empty records."""
+    path = tmp_path / "zeros.mcap"
+    path.write_bytes(b"\x89MCAP0\r\n" + bytes(5_000_000))
+    with pytest.raises(EpisodeReadError, match=r"is not MCAP \(no header record"):
+        read_mcap_episode(path)
+
+
 @pytest.mark.parametrize(("encoding", "chunked"), [("cdr", True), ("json", True),
                                                    ("json", False)])
 def test_compressed_images_decode_on_read(tmp_path: Path, encoding: str, chunked: bool) -> None:
