@@ -63,8 +63,14 @@ def commands_needed(argv: Sequence[str]) -> list[str] | None:
 
 def program() -> NoReturn:
     """The ``dqaf-tui`` program (its console script, ``python -m dqaf_tui``): this
-    process's command line, then the process exits with its status."""
-    sys.exit(main(exiting=True))
+    process's command line, then the process exits with its status. An interrupt
+    before the command runs (while its modules load) exits as one during it does."""
+    try:
+        status = main(exiting=True)
+    except KeyboardInterrupt:
+        print("dqaf-tui: interrupted", file=sys.stderr)
+        status = 130
+    sys.exit(status)
 
 
 def main(argv: Sequence[str] | None = None, *, exiting: bool = False) -> int:

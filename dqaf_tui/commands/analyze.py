@@ -44,6 +44,7 @@ from dqaf_tui.commands.common import (
     sigterm_as_interrupt,
     write_atomic,
 )
+from dqaf_tui.errors import DqafError, UsageError
 from dqaf_tui.handles import discover_all
 from dqaf_tui.report import Assessment, ReadFailure
 
@@ -86,7 +87,11 @@ def _run(args: argparse.Namespace) -> int:
 
     executor = executor_of(args)
     if args.out is not None:
-        args.out.mkdir(parents=True, exist_ok=True)
+        try:
+            args.out.mkdir(parents=True, exist_ok=True)
+        except OSError as e:  # under a file, a read-only folder: before any work
+            raise UsageError(f"--out {args.out}: cannot make the folder "
+                             f"({e.strerror or e})") from None
     results: list[Assessment | ReadFailure] = []
     written: set[str] = set()
     failures = 0
@@ -114,9 +119,12 @@ def _run(args: argparse.Namespace) -> int:
             if args.out is not None:
                 name = ident if ident not in written else f"{ident}-{len(written)}"
                 written.add(name)
-                write_atomic(args.out / f"{name}.json",
-                             orjson.dumps(res.model_dump(mode="json"),
-                                          option=orjson.OPT_INDENT_2))
+                target = args.out / f"{name}.json"
+                try:
+                    write_atomic(target, orjson.dumps(res.model_dump(mode="json"),
+                                                      option=orjson.OPT_INDENT_2))
+                except OSError as e:  # read-only, full: the files so far stay whole
+                    raise DqafError(f"cannot write {target}: {e.strerror or e}") from None
     for note in session.notes:
         print(f"warning: {note}", file=sys.stderr)
     if not args.json:
