@@ -82,6 +82,8 @@ T = TypeVar("T")
 
 #: Seconds between two EngineErrors about the same store outage.
 STORE_ERROR_EVERY_S = 30.0
+#: Seconds the worker waits for another process's claim on an episode (``Store.claim``).
+CLAIM_WAIT_S = 600.0
 
 
 class Engine:
@@ -118,6 +120,7 @@ class Engine:
         self._threads: list[threading.Thread] = []
         self._observer: BaseObserver | None = None
         self._logged: set[str] = set()  # repeating failures already logged (see _once)
+        self._failed: dict[str, str] = {}  # key -> the failure last announced (_failure)
         self.backends_status = "starting"
         self.observer_kind = "none"
         self.store_retry_seconds = store_retry_seconds
@@ -260,8 +263,15 @@ class Engine:
 
     def rescan(self) -> None:
         """Find every episode folder; track the new ones, skip unchanged assessed ones."""
-        for d in scan(self.root):
+        for d in scan(self.root, on_skip=self._skipped):
             self._consider(d)
+
+    def _skipped(self, msg: str) -> None:
+        """A folder ``scan`` could not search (a name that is not UTF-8): logged and
+        announced (``EngineError``) once, though every scan finds it again."""
+        if self._once(msg):
+            logger.warning("%s", msg)
+            self.emit(EngineError(None, message=msg))
 
     def _consider(self, d: Path) -> None:
         key = episode_key(self.root, d)
@@ -387,6 +397,8 @@ class Engine:
                 for key, tr in list(self.trackers.items()):
                     if not tr.finished:
                         self._tick(key, tr)
+                        if tr.behind:  # a large file read a piece per tick: tick again
+                            self._wake.set()
                 self._refresh_backends()
             except Exception as e:  # keep watching whatever happened to one episode
                 if self._once(f"loop {type(e).__name__}: {e}"):
@@ -403,6 +415,8 @@ class Engine:
     def _tick(self, key: str, tr: Tracker) -> None:
         before = tr.state
         state = tr.tick()
+        if state == EpisodeState.DISCOVERED:  # a large file's first look is not over yet
+            return
         if state != before or key not in self._announced:  # each state once per tracker
             self._announced.add(key)
             self._best_effort(f"state of {key}", lambda: self.store.set_state(key, state,
@@ -417,8 +431,7 @@ class Engine:
             self._busy.add(key)
             self._queue.put(key)
         elif state == EpisodeState.FAILED:
-            logger.warning("%s failed: %s", key, tr.reason or "failed")
-            self.emit(EngineError(key, message=tr.reason or "failed"))
+            self._failure(key, tr.reason or "failed")
 
     def _feed_live(self, key: str, tr: Tracker) -> None:
         ep = tr.episode()
@@ -449,16 +462,54 @@ class Engine:
                            exc_info=not isinstance(e, DqafError))
                 self._store_failure(key, reason)
                 self.emit(StateChanged(key, state=EpisodeState.FAILED, reason=reason))
-                self.emit(EngineError(key, message=reason))
+                self._failure(key, reason)
             finally:
                 self._busy.discard(key)
                 self._refresh_backends()
+
+    def _failure(self, key: str, reason: str) -> None:
+        """Announce ``key``'s failure (``EngineError``) unless it is the one last
+        announced for ``key``: a failed episode that grows and fails again for the same
+        reason is said once (its ``failed`` state is still emitted each time)."""
+        if self._failed.get(key) == reason:
+            return
+        self._failed[key] = reason
+        logger.warning("%s failed: %s", key, reason)
+        self.emit(EngineError(key, message=reason))
 
     def _store_failure(self, key: str, reason: str) -> None:
         self._best_effort(f"failure of {key}",
                           lambda: self.store.set_state(key, EpisodeState.FAILED, reason))
 
     def _analyze(self, key: str) -> None:
+        """Claim ``key`` (``Store.claim``: another process, such as ``export``, may be
+        assessing it), then assess it unless that process stored an assessment of its
+        current content meanwhile. The claim is held until the final assessment is
+        stored: the provisional one is stored on this thread, from within
+        ``LiveAssessment.finish``, before the final one is computed."""
+        claim = self.store.claim(key, wait_s=CLAIM_WAIT_S)
+        if claim is None:
+            raise DqafError(f"{key}: another dqaf-tui process has been assessing it for "
+                            f"{CLAIM_WAIT_S:g} s")
+        with claim:
+            latest = self.store.latest_assessment(key)
+            tr = self.trackers[key]
+            if latest is not None and not is_provisional(latest.report) \
+                    and not self.store.needs_analysis(key, fingerprint(tr.path)):
+                self.trackers.pop(key)
+                self.lives.pop(key, None)
+                self._best_effort(f"state of {key}",
+                                  lambda: self.store.set_state(key, EpisodeState.ASSESSED))
+                latency = max(0.0, time.time() - last_change_wall(tr.path))
+                self.emit(Assessed(key, assessment_id=latest.id, latency_s=round(latency, 3),
+                                   provisional=False, summary={
+                                       "score": latest.score, "verdict": latest.verdict,
+                                       "major": latest.major, "minor": latest.minor,
+                                       "provisional": False}))
+                return
+            self._analyze_claimed(key)
+
+    def _analyze_claimed(self, key: str) -> None:
         from dqaf_tui.analysis.pipeline import assess
 
         tr = self.trackers.pop(key)

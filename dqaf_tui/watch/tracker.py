@@ -12,7 +12,11 @@ recording (JPEGs only, then ``data.json`` at once) is ``recording`` until its
 half-written file is never analyzed as if complete.
 
 Frames are read incrementally (``UnitreeLiveReader``): each tick parses only the bytes
-appended since the last one.
+appended since the last one, for at most :data:`POLL_BUDGET_S` seconds: a large
+``data.json`` found at start-up is read a piece per tick (:attr:`Tracker.behind` is
+True until it is caught up, and its state is not decided before), so one big file never
+holds up the other episodes. A folder that disappears after the first look (deleted or
+moved while recorded) is ``failed``, saying so.
 """
 
 from __future__ import annotations
@@ -28,6 +32,8 @@ from dqaf_tui.sources.recorder_activity import last_change_wall
 from dqaf_tui.sources.unitree_json import DATA_FILE, UnitreeLiveReader
 
 _UNSEEN = (-2, 0, 0)  # no signature read yet
+#: Seconds of parsing per tick (``UnitreeLiveReader.poll``'s budget).
+POLL_BUDGET_S = 0.2
 
 
 def signature(path: Path) -> tuple[int, int, int]:
@@ -76,6 +82,10 @@ class Tracker:
         """Read what was appended and update the state; returns the state."""
         if self.finished:
             return self.state
+        if self._sig != _UNSEEN and not self.path.is_dir():
+            self.state = EpisodeState.FAILED
+            self.reason = "the episode folder was deleted or moved while it was being recorded"
+            return self.state
         sig = signature(self.path)
         if sig != self._sig:
             if self._sig != _UNSEEN:  # the first look keeps the age found at start-up
@@ -86,12 +96,14 @@ class Tracker:
             try:
                 if self._reader is None:
                     self._reader = UnitreeLiveReader(self.path, robot=self.robot)
-                self.new_frames = self._reader.poll()
+                self.new_frames = self._reader.poll(budget_s=POLL_BUDGET_S)
             except EpisodeReadError as e:
                 self.state, self.reason = EpisodeState.FAILED, str(e)
                 return self.state
             if self._reader.terminated:
                 self.state = EpisodeState.COMPLETE
+                return self.state
+            if self._reader.behind:  # more is already written: read on at the next tick
                 return self.state
         quiet = self.last_change_age >= self.quiet_seconds
         if quiet and sig[0] < 0:
@@ -102,6 +114,12 @@ class Tracker:
         else:  # unterminated and written to within the quiet period: being recorded
             self.state = EpisodeState.RECORDING
         return self.state
+
+    @property
+    def behind(self) -> bool:
+        """True while bytes already written to data.json are still to be parsed (the
+        last tick spent its :data:`POLL_BUDGET_S`)."""
+        return self._reader.behind if self._reader is not None else False
 
     @property
     def problems(self) -> list[str]:
