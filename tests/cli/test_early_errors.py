@@ -39,4 +39,6 @@ def test_an_interrupt_while_starting_exits_130_in_one_line(tmp_path: Path,
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
     assert "Traceback" not in err, err
-    assert proc.returncode in (0, 130), (proc.returncode, err)
+    # 130: interrupted in our code; -SIGINT: so early that Python's own handler was not
+    # installed yet (the default action ends the process, printing nothing)
+    assert proc.returncode in (0, 130, -signal.SIGINT), (proc.returncode, err)
