@@ -143,6 +143,17 @@ class Attributed(Protocol):
         ...
 
 
+def log_of(backend: object) -> NotesLog | None:
+    """``backend``'s notes log, when it keeps one (:class:`Attributed`)."""
+    return backend.log if isinstance(backend, Attributed) else None
+
+
+def served_by(backend: object, key: object, default: str) -> str:
+    """What actually served ``key`` (an episode, or its id): an :class:`Attributed`
+    backend (a fallback wrapper) knows; any other is ``default``."""
+    return str(backend.name_for(key)) if isinstance(backend, Attributed) else default
+
+
 @runtime_checkable
 class Wrapping(Protocol):
     """A backend around another one."""

@@ -27,13 +27,14 @@ from dqaf_tui.analysis import evidence as ev
 from dqaf_tui.analysis import score as sc
 from dqaf_tui.analysis.anomalies import Motion, trace_anomalies
 from dqaf_tui.analysis.backends import (
-    Attributed,
     BatchTracing,
     EndState,
     EndStates,
     FeedbackWriter,
     SemanticBackend,
     Wrapping,
+    log_of,
+    served_by,
     update_times,
 )
 from dqaf_tui.analysis.completion import settle
@@ -289,10 +290,10 @@ def assess(episode: Episode, task: Task, backends: Backends | None = None,
     report.feedback = feedback
     prov = report.provenance
     prov.timings_ms = timings
-    prov.semantic_backend = _name_for(backends.semantic, episode, prov.semantic_backend)
-    prov.feedback_backend = _name_for(backends.feedback, episode.id, prov.feedback_backend)
+    prov.semantic_backend = served_by(backends.semantic, episode, prov.semantic_backend)
+    prov.feedback_backend = served_by(backends.feedback, episode.id, prov.feedback_backend)
     for stage in (backends.semantic, backends.feedback):
-        log = stage.log if isinstance(stage, Attributed) else None
+        log = log_of(stage)
         if log is not None:
             prov.notes += [n for n in log.notes(episode.id) if n not in prov.notes]
     return report
@@ -322,7 +323,3 @@ def assess_many(episodes: Sequence[Episode], task: Task, backends: Backends | No
     ready = {id(ep): (tr, share) for ep, tr in zip(todo, traces, strict=True)}
     return [assess(ep, task, backends, context, traced=ready.get(id(ep))) for ep in eps]
 
-
-def _name_for(backend: object, key: object, default: str) -> str:
-    """What actually ran for this episode: a fallback wrapper knows (``name_for``)."""
-    return str(backend.name_for(key)) if isinstance(backend, Attributed) else default

@@ -30,7 +30,7 @@ from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
 
 from dqaf_tui.analysis.anomalies import trace_anomalies
-from dqaf_tui.analysis.backends import Attributed, NotesLog, SemanticBackend
+from dqaf_tui.analysis.backends import NotesLog, SemanticBackend, log_of, served_by
 from dqaf_tui.analysis.feedback import TemplateFeedback
 from dqaf_tui.analysis.metrics import METRICS, texts_of
 from dqaf_tui.analysis.pipeline import Backends, Context, assess
@@ -66,12 +66,10 @@ class CachedSemantic:
 
     @property
     def log(self) -> NotesLog | None:
-        return self.inner.log if isinstance(self.inner, Attributed) else None
+        return log_of(self.inner)
 
     def name_for(self, episode: object) -> str:
-        if isinstance(self.inner, Attributed):
-            return str(self.inner.name_for(episode))
-        return self.inner.name
+        return served_by(self.inner, episode, self.inner.name)
 
     def update(self, episode: Episode, task: Task, t: float) -> SemanticUpdate:
         hit = self.cache.get(_tkey(t))

@@ -28,7 +28,13 @@ from collections.abc import Mapping, Sequence
 from concurrent.futures import Future
 from typing import Any
 
-from dqaf_tui.analysis.backends import Attributed, FeedbackWriter, NotesLog, SemanticBackend
+from dqaf_tui.analysis.backends import (
+    FeedbackWriter,
+    NotesLog,
+    SemanticBackend,
+    log_of,
+    served_by,
+)
 from dqaf_tui.analysis.feedback import TemplateFeedback
 from dqaf_tui.analysis.feedback_validation import repair_feedback, validate_feedback
 from dqaf_tui.episode import Episode
@@ -126,12 +132,10 @@ class SpeculativeFeedback:
 
     @property
     def log(self) -> NotesLog | None:
-        return self.inner.log if isinstance(self.inner, Attributed) else None
+        return log_of(self.inner)
 
     def name_for(self, episode: object) -> str:
-        if isinstance(self.inner, Attributed):
-            return str(self.inner.name_for(episode))
-        return self.inner.name
+        return served_by(self.inner, episode, self.inner.name)
 
     def write(self, assessment: Assessment, task: Task) -> list[FeedbackItem]:
         """The feedback asked for in advance when ``assessment``'s evidence is the
