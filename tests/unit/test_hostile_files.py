@@ -126,7 +126,10 @@ for read in (read_unitree_episode, lambda f: UnitreeLiveReader(f).poll()):
         read(Path(sys.argv[1]))
     except EpisodeReadError as e:
         print(e)
-print("maxrss_kb", resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
+# this process's own peak (VmHWM starts again at exec; ru_maxrss would carry the forking
+# parent's, the test runner's, over)
+peak = next(line.split()[1] for line in open("/proc/self/status") if line.startswith("VmHWM"))
+print("peak_kb", peak)
 """
 
 
