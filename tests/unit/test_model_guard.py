@@ -107,7 +107,9 @@ class Events:
 
 def test_a_server_that_never_answers_costs_one_deadline_then_is_skipped(
         tmp_path: Path) -> None:
-    src = simulate(tmp_path / "rec" / TASK, n_good=0, n_bad=0, n_experts=1, seed=3,
+    # the task and its expert live outside the watched folder: only the two takes are
+    # assessed, in an order the test reads from their events
+    src = simulate(tmp_path / "lib" / TASK, n_good=0, n_bad=0, n_experts=1, seed=3,
                    images=True, cameras=("color_0",), expert_images="reference")
     keys = [f"{TASK}/episode_{i:04d}" for i in (1, 2)]
     for i, key in enumerate(keys):
