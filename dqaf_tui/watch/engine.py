@@ -47,7 +47,7 @@ import time
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
-from typing import TYPE_CHECKING, TypeVar
+from typing import TYPE_CHECKING
 
 from dqaf_tui.episode import EpisodeState
 from dqaf_tui.errors import DqafError
@@ -62,11 +62,12 @@ from dqaf_tui.events import (
 from dqaf_tui.fingerprint import fingerprint
 from dqaf_tui.session import Session, describe_backends
 from dqaf_tui.sources.recorder_activity import last_change_wall
-from dqaf_tui.store import Store, StoreError, UnknownEpisode, episode_key
+from dqaf_tui.store import Store, episode_key
 from dqaf_tui.watch.discovery import episode_dir_of, scan
 from dqaf_tui.watch.live import LiveAssessment
 from dqaf_tui.watch.observer import start_observer
 from dqaf_tui.watch.provisional import is_provisional
+from dqaf_tui.watch.store_writes import StoreWrites
 from dqaf_tui.watch.tracker import Tracker
 
 if TYPE_CHECKING:
@@ -78,10 +79,7 @@ if TYPE_CHECKING:
     from dqaf_tui.task import Task
 
 logger = logging.getLogger(__name__)
-T = TypeVar("T")
 
-#: Seconds between two EngineErrors about the same store outage.
-STORE_ERROR_EVERY_S = 30.0
 #: Seconds the worker waits for another process's claim on an episode (``Store.claim``).
 CLAIM_WAIT_S = 600.0
 
@@ -128,8 +126,7 @@ class Engine:
         self.unstored: dict[str, str] = {}
         self._backends: Backends | None = None  # the ones described in backends_status
         self._status_lock = threading.Lock()
-        self._store_failing_since: float | None = None
-        self._store_reported_at = 0.0
+        self.writes = StoreWrites(self.store, self.emit, self._stop, store_retry_seconds)
 
     # --- life cycle ---------------------------------------------------------------
 
@@ -175,62 +172,6 @@ class Engine:
             if self._once(f"emit {type(e).__name__}"):  # events come many a second
                 logger.exception("passing on a %s event failed (later %s failures are "
                                  "not logged)", type(event).__name__, type(e).__name__)
-
-    # --- the store's writes ---------------------------------------------------------
-
-    def _best_effort(self, what: str, fn: Callable[[], T]) -> T | None:
-        """``fn()`` (a store write); on a store failure, report it and return None. An
-        episode the store does not hold yet (its first write failed) is no failure: its
-        row is written with its assessment."""
-        try:
-            out = fn()
-        except UnknownEpisode:
-            return None
-        except (sqlite3.OperationalError, StoreError) as e:
-            if self._stop.is_set():
-                return None
-            self._store_failed(what, e)
-            return None
-        self._store_ok()
-        return out
-
-    def _retrying(self, what: str, fn: Callable[[], T]) -> T | None:
-        """``fn()`` (a store write) retried with backoff while it fails with an
-        ``OperationalError`` (disk full, locked), for up to ``store_retry_seconds``;
-        None when it never succeeded (given up, or stopping)."""
-        delay, give_up = 0.5, time.monotonic() + self.store_retry_seconds
-        while True:
-            try:
-                out = fn()
-            except sqlite3.OperationalError as e:
-                if self._stop.is_set():
-                    return None
-                self._store_failed(what, e, retry_s=delay)
-                if time.monotonic() + delay > give_up:
-                    return None
-                self._stop.wait(delay)
-                delay = min(10.0, 2 * delay)
-                continue
-            self._store_ok()
-            return out
-
-    def _store_failed(self, what: str, e: Exception, retry_s: float | None = None) -> None:
-        now = time.monotonic()
-        first = self._store_failing_since is None
-        if first:
-            self._store_failing_since = now
-            logger.error("state database %s: %s failed: %s", self.store.path, what, e)
-        if first or now - self._store_reported_at >= STORE_ERROR_EVERY_S:
-            self._store_reported_at = now
-            then = f"; retrying in {retry_s:g} s" if retry_s is not None else ""
-            self.emit(EngineError(None, message=f"state database {self.store.path}: {what} "
-                                  f"failed ({e}){then}: free space in {self.state_dir}"))
-
-    def _store_ok(self) -> None:
-        if self._store_failing_since is not None:
-            logger.info("state database %s is written again (after %.0f s)", self.store.path,
-                        time.monotonic() - self._store_failing_since)
-            self._store_failing_since = None
 
     def _once(self, failure: str) -> bool:
         """True the first time ``failure`` is seen: a failure that repeats every tick or
@@ -289,7 +230,7 @@ class Engine:
         # recorded (a finished recording never is), so that is where `recording` comes
         # from, and a `recording` left by an earlier run is not believed either.
         if row is None or row.fingerprint != fp:
-            row = self._best_effort(f"recording {key}", lambda: self.store.upsert_episode(
+            row = self.writes.best_effort(f"recording {key}", lambda: self.store.upsert_episode(
                 key, d, fp, "unitree_json", task=task, operator=self.session.operator,
                 state=EpisodeState.DISCOVERED))
         pending = self.store.needs_analysis(key, fp)
@@ -297,11 +238,11 @@ class Engine:
         if not pending and state != EpisodeState.ASSESSED and self._left_provisional(key):
             pending = True  # stopped between its provisional and its final assessment
         if not pending and state != EpisodeState.ASSESSED:
-            self._best_effort(f"marking {key} assessed",
+            self.writes.best_effort(f"marking {key} assessed",
                               lambda: self.store.set_state(key, EpisodeState.ASSESSED))
             state = EpisodeState.ASSESSED
         elif pending and state in (EpisodeState.RECORDING, EpisodeState.ASSESSED):
-            self._best_effort(f"queueing {key}",
+            self.writes.best_effort(f"queueing {key}",
                               lambda: self.store.set_state(key, EpisodeState.DISCOVERED))
             state = EpisodeState.DISCOVERED
         if key not in self._known:
@@ -419,7 +360,7 @@ class Engine:
             return
         if state != before or key not in self._announced:  # each state once per tracker
             self._announced.add(key)
-            self._best_effort(f"state of {key}", lambda: self.store.set_state(key, state,
+            self.writes.best_effort(f"state of {key}", lambda: self.store.set_state(key, state,
                                                                               tr.reason))
             self.emit(StateChanged(key, state=state, reason=tr.reason))
         if state == EpisodeState.RECORDING and tr.new_frames and self.live:
@@ -478,7 +419,7 @@ class Engine:
         self.emit(EngineError(key, message=reason))
 
     def _store_failure(self, key: str, reason: str) -> None:
-        self._best_effort(f"failure of {key}",
+        self.writes.best_effort(f"failure of {key}",
                           lambda: self.store.set_state(key, EpisodeState.FAILED, reason))
 
     def _analyze(self, key: str) -> None:
@@ -498,7 +439,7 @@ class Engine:
                     and not self.store.needs_analysis(key, fingerprint(tr.path)):
                 self.trackers.pop(key)
                 self.lives.pop(key, None)
-                self._best_effort(f"state of {key}",
+                self.writes.best_effort(f"state of {key}",
                                   lambda: self.store.set_state(key, EpisodeState.ASSESSED))
                 latency = max(0.0, time.time() - last_change_wall(tr.path))
                 self.emit(Assessed(key, assessment_id=latest.id, latency_s=round(latency, 3),
@@ -514,7 +455,7 @@ class Engine:
 
         tr = self.trackers.pop(key)
         self.unstored.pop(key, None)
-        self._best_effort(f"state of {key}",
+        self.writes.best_effort(f"state of {key}",
                           lambda: self.store.set_state(key, EpisodeState.ANALYZING))
         self.emit(StateChanged(key, state=EpisodeState.ANALYZING))
         ep = tr.episode()
@@ -542,7 +483,7 @@ class Engine:
                report: Assessment, provisional: bool) -> bool:
         """Store ``report`` and announce it (``Assessed``); False when it could not be
         stored. A provisional one is tried once (the final one follows) and leaves the
-        episode ``analyzing``; the final one is retried (``_retrying``)."""
+        episode ``analyzing``; the final one is retried (``StoreWrites.retrying``)."""
         dump = report.model_dump(mode="json")
 
         def write() -> int:
@@ -552,11 +493,12 @@ class Engine:
             return self.store.add_assessment(key, dump, fp)
 
         what = f"storing the {'provisional ' if provisional else ''}assessment of {key}"
-        aid = self._best_effort(what, write) if provisional else self._retrying(what, write)
+        write_with = self.writes.best_effort if provisional else self.writes.retrying
+        aid = write_with(what, write)
         if aid is None:
             return False
         if provisional:  # until the final one is stored (a crash: analysed again)
-            self._best_effort(f"state of {key}",
+            self.writes.best_effort(f"state of {key}",
                               lambda: self.store.set_state(key, EpisodeState.ANALYZING))
         latency = max(0.0, time.time() - last_change_wall(path))
         self.emit(Assessed(key, assessment_id=aid, latency_s=round(latency, 3),
