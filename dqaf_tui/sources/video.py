@@ -5,6 +5,13 @@ lists the presentation times of the episode's frames by demuxing packets (no fra
 decoded except the first, to prove the stream decodes) and closes the file. A stream
 that opens but yields no frame is a failure, never an empty video.
 
+The probe decodes that frame on one thread when the decoder runs threads of its own
+(dav1d, the AV1 decoder of LeRobot datasets): starting and joining them costs more
+than the frame, and such a decoder reports a broken frame from the same call either
+way. A decoder with FFmpeg's frame threads (H.264, HEVC) keeps them: they defer a
+broken frame's error to the next call, which the message names, so one thread would
+change what a broken video's warning says.
+
 :class:`VideoFrames` then serves ``read(index)``: the container is opened at the first
 read and kept; a read seeks to the keyframe at or before the frame and decodes forward,
 except when decoding on from the last frame decoded costs fewer frames than the seek
@@ -70,12 +77,19 @@ class VideoFrames:
             return None
         return downscale(frame.to_ndarray(format="bgr24"), max_side)
 
-    def _open(self) -> Any:
+    def _open(self, *, probing: bool = False) -> Any:
+        """The container, opened at the first call: its decoder on FFmpeg's threads
+        (``AUTO``), or with ``probing`` on one thread when it threads itself (module
+        docstring)."""
         if self._container is None:
             import av
 
             self._container = av.open(str(self.path))
-            self._container.streams.video[0].thread_type = "AUTO"
+            stream = self._container.streams.video[0]
+            if probing and not _has_frame_threads(stream):
+                stream.codec_context.thread_count = 1
+            else:
+                stream.thread_type = "AUTO"
         return self._container
 
     def _decode(self, target: int) -> Any:
@@ -183,6 +197,7 @@ def probe_video(path: Path, camera: str, from_timestamp: float = 0.0,
         raise VideoProbeError(f"cannot be read ({e})") from None
     container.close()
     try:
+        out._open(probing=True)
         first = out._decode(int(out.pts[0]))
     except Exception as e:
         out.close()
@@ -192,3 +207,15 @@ def probe_video(path: Path, camera: str, from_timestamp: float = 0.0,
         raise VideoProbeError("opened but no frame decodes")
     out.close()
     return out
+
+
+def _has_frame_threads(stream: Any) -> bool:
+    """Whether the stream's decoder uses FFmpeg's frame threads (module docstring); a
+    decoder that cannot say is taken as one that does (it keeps its threads)."""
+    from av.codec.codec import Capabilities
+
+    try:
+        caps = stream.codec_context.codec.capabilities
+    except Exception:  # no decoder for the stream: the decode says so, as before
+        return True
+    return bool(caps & Capabilities.frame_threads)
