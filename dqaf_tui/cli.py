@@ -85,9 +85,20 @@ def main(argv: Sequence[str] | None = None, *, exiting: bool = False) -> int:
 
 
 def _run(argv: Sequence[str] | None) -> int:
-    argv = list(sys.argv[1:] if argv is None else argv)
-    parser = build_parser(commands_needed(argv))
-    args = parser.parse_args(argv)
+    # The collector is paused while the command's modules load and its parser is built
+    # (``runtime.start_up_pause``): until the command runs, or, for one whose parser
+    # says ``freezes_heap``, until it freezes the heap it has built.
+    with runtime.start_up_pause():
+        argv = list(sys.argv[1:] if argv is None else argv)
+        parser = build_parser(commands_needed(argv))
+        args = parser.parse_args(argv)
+        if not getattr(args, "freezes_heap", False):
+            runtime.end_start_up()
+        return _command(parser, args)
+
+
+def _command(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
+    """The parsed command run, its errors made one line and an exit status."""
     if not getattr(args, "run", None):
         parser.print_help(sys.stderr)
         return 2

@@ -19,6 +19,13 @@ garbage collector is left as it is).
   with the interpreter lock held (on the TUI, a 50-100 ms stall of the screen every
   few dozen key presses; 20-30 ms without it), and forked workers do not write to the
   pages that hold it, which stay shared.
+- **Start-up pause** (:func:`start_up_pause`): while a command starts up (its modules
+  imported, its parser built) almost every object made lives until its end, so the
+  collector's passes then find nothing to free. A command that freezes its heap once
+  built (``analyze``) keeps the collector paused until it does; any other, until it
+  runs. ``analyze`` over 100 episodes: 99 young and 9 middle collections, 18 ms, down
+  to 27 and 2, 5 ms (the few cycles made meanwhile stay, frozen: not measurable in the
+  peak memory).
 """
 
 from __future__ import annotations
@@ -36,6 +43,8 @@ UI_SWITCH_INTERVAL_S = 0.001
 
 #: How many :func:`frozen_heap` blocks are open (entered by the entry points' thread).
 _open_blocks = 0
+#: Whether :func:`start_up_pause` paused the collector and it is not on again yet.
+_paused = False
 
 
 @contextmanager
@@ -102,10 +111,40 @@ def frozen_heap(*, exiting: bool = False) -> Iterator[None]:
 def freeze_heap() -> None:
     """Inside a :func:`frozen_heap` block, move every object alive now into the
     collector's permanent generation, until the block ends: once, when what lives as
-    long as the run is built (module docstring). Outside such a block, or when the
-    heap is frozen already, nothing."""
+    long as the run is built (module docstring); that ends a :func:`start_up_pause`.
+    Outside such a block nothing, and inside it nothing more when the heap is frozen
+    already."""
     if _open_blocks and gc.get_freeze_count() == 0:
         gc.freeze()
+    if _open_blocks:
+        end_start_up()
+
+
+@contextmanager
+def start_up_pause() -> Iterator[None]:
+    """A command's start-up (module docstring): the cyclic collector off from the start
+    of the block until :func:`end_start_up` or :func:`freeze_heap` (inside a
+    :func:`frozen_heap` block) is called, or the block ends; then on again, if it was on
+    when the block was entered (a collector a caller turned off stays off)."""
+    global _paused
+    if not gc.isenabled():  # off already (by a caller, or by an enclosing pause)
+        yield
+        return
+    gc.disable()
+    _paused = True
+    try:
+        yield
+    finally:
+        end_start_up()
+
+
+def end_start_up() -> None:
+    """The start-up is over: the collector :func:`start_up_pause` paused is on again
+    (nothing if none is paused)."""
+    global _paused
+    if _paused:
+        _paused = False
+        gc.enable()
 
 
 @contextmanager

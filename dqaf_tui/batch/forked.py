@@ -59,12 +59,15 @@ def default_jobs(n: int) -> int:
 
 
 def _worker_count(requested: int, session: Session, n: int) -> int:
-    """``jobs`` as given, or the default (module docstring); 1 without ``fork``."""
+    """``jobs`` as given, or the default (module docstring); 1 without ``fork``.
+    ``multiprocessing`` is imported only when more than one worker is possible."""
+    if n < 2 or requested == 1 or session.models.enabled \
+            or not sys.platform.startswith("linux"):
+        return 1  # model clients and their connections are not shared across a fork
     import multiprocessing
 
-    if n < 2 or session.models.enabled or not sys.platform.startswith("linux") \
-            or "fork" not in multiprocessing.get_all_start_methods():
-        return 1  # model clients and their connections are not shared across a fork
+    if "fork" not in multiprocessing.get_all_start_methods():
+        return 1
     return min(requested, n) if requested else default_jobs(n)
 
 

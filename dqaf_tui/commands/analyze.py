@@ -63,7 +63,8 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
     add_episodes_option(p)
     add_executor_option(p)
     add_follow_links_option(p)
-    p.set_defaults(run=run)
+    # freezes_heap: the collector stays paused from start-up to that freeze (cli, runtime)
+    p.set_defaults(run=run, freezes_heap=True)
 
 
 def _jobs(text: str) -> int:
@@ -83,7 +84,6 @@ def run(args: argparse.Namespace) -> int:
 
 def _run(args: argparse.Namespace) -> int:
     from dqaf_tui.commands.progress import ProgressReporter
-    from dqaf_tui.commands.summary import print_summary
 
     executor = executor_of(args)
     if args.out is not None:
@@ -100,7 +100,8 @@ def _run(args: argparse.Namespace) -> int:
                                follow_links=args.follow_links))
     # Everything alive now (modules, the task, the handles) lives until the end: the
     # garbage collector need not traverse it again on every collection, nor the
-    # workers copy it (their copy-on-write pages stay shared).
+    # workers copy it (their copy-on-write pages stay shared). The collector, paused
+    # since the start (``runtime.start_up_pause``), is on again from here.
     runtime.freeze_heap()
     # before the progress line: the workers fork without it
     assessed = executor.assess(session, handles)
@@ -128,5 +129,7 @@ def _run(args: argparse.Namespace) -> int:
     for note in session.notes:
         print(f"warning: {note}", file=sys.stderr)
     if not args.json:
+        from dqaf_tui.commands.summary import print_summary
+
         print_summary(results)
     return 1 if failures else 0

@@ -47,6 +47,7 @@ from dqaf_tui.sources.lerobot_meta import (
     read_v2_episodes,
     read_v3_episodes,
 )
+from dqaf_tui.sources.parquet_columns import read_columns
 from dqaf_tui.sources.video import VideoFrames, VideoProbeError, probe_video
 
 INFO_FILE = Path("meta") / "info.json"
@@ -129,23 +130,20 @@ class LeRobotDataset:
 
     def _rows(self, meta: EpisodeMeta) -> Any:
         """The pyarrow table of one episode's rows: the columns read are those the
-        episode needs, through ``ParquetFile`` (``pq.read_table`` would load pyarrow's
-        dataset and compute modules, a tenth of a second, for one file), in this
-        thread and without pre-buffering (an episode's few columns of a local file gain
-        nothing from pyarrow's thread pools, and on a busy machine each hand-over to
-        them waits for a CPU)."""
-        import pyarrow.parquet as pq
-
+        episode needs, through pyarrow's Parquet reader (``parquet_columns``: the
+        table of ``ParquetFile.read``, without loading ``pyarrow.parquet``'s
+        filesystem layer; ``pq.read_table`` would load pyarrow's dataset and compute
+        modules too, a tenth of a second, for one file), in this thread and without
+        pre-buffering (an episode's few columns of a local file gain nothing from
+        pyarrow's thread pools, and on a busy machine each hand-over to them waits for
+        a CPU)."""
         path = meta.data_file
         if not path.is_file():
             raise EpisodeReadError(path, f"data file of episode {meta.index} is missing")
         if self._table_cache is not None and self._table_cache[0] == path:
             table = self._table_cache[1]
         else:
-            with pq.ParquetFile(path, pre_buffer=False) as pf:
-                names = set(pf.schema_arrow.names)
-                table = pf.read(columns=[c for c in _COLUMNS if c in names],
-                                use_threads=False)
+            table = read_columns(path, _COLUMNS)
             if self.is_v3:
                 self._table_cache = (path, table)
         if "episode_index" in table.column_names:

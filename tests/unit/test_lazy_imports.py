@@ -20,7 +20,11 @@ from fixtures_writers import G1_INSPIRE, synthetic_episode, write_lerobot, write
 ROOT = Path(__file__).resolve().parents[2]
 RAW_EPISODE = ROOT / "sample_episodes" / "pick_can" / "episode_0001"
 HEAVY = ("textual", "matplotlib", "cv2", "av", "ollama", "mcap", "mcap_ros2", "pyarrow",
-         "numpy", "pydantic", "httpx", "PIL")
+         "numpy", "pydantic", "httpx", "PIL", "pyarrow.parquet", "pyarrow.fs",
+         "multiprocessing")
+#: What reading a LeRobot episode's rows in one process does without: pyarrow's
+#: filesystem layer (S3, GCS, TLS) that ``pyarrow.parquet`` loads, and the worker pool's.
+NOT_FOR_ONE_PROCESS = {"pyarrow.parquet", "pyarrow.fs", "multiprocessing"}
 NEVER = {"textual", "matplotlib", "cv2", "av", "ollama", "mcap", "mcap_ros2", "httpx"}
 
 # Runs one command line as the program does (``cli.main``), its output discarded, then
@@ -83,7 +87,18 @@ def test_analyze_of_a_lerobot_episode_without_video_loads_pyarrow_only(tmp_path:
     root = write_lerobot(tmp_path / "ds", [synthetic_episode(n=90, seed=1)])
     got = loaded("analyze", str(root), "--json", "--no-vlm")
     assert "pyarrow" in got
-    assert not got & NEVER, got
+    assert not got & (NEVER | NOT_FOR_ONE_PROCESS), got
+
+
+def test_analyze_of_many_lerobot_episodes_in_one_process_loads_no_worker_pool(
+        tmp_path: Path) -> None:
+    """``--jobs 1`` over a dataset big enough for workers: no pool, no ``multiprocessing``,
+    and no ``pyarrow.parquet`` either; the default jobs do fork workers."""
+    root = write_lerobot(tmp_path / "ds", [synthetic_episode(n=60, seed=i) for i in range(8)])
+    got = loaded("analyze", str(root), "--json", "--no-vlm", "--jobs", "1")
+    assert "pyarrow" in got
+    assert not got & (NEVER | NOT_FOR_ONE_PROCESS), got
+    assert "multiprocessing" in loaded("analyze", str(root), "--json", "--no-vlm", "--jobs", "2")
 
 
 def test_analyze_of_a_lerobot_episode_with_video_adds_pyav(tmp_path: Path) -> None:
