@@ -72,6 +72,7 @@ class Session:
     operator: str | None = None
     _tasks: dict[Path | None, tuple[Task, str]] = field(default_factory=dict)
     _backends: dict[int, Backends] = field(default_factory=dict)
+    _embedded: dict[int, Backends] = field(default_factory=dict)
     _references: dict[Path, Episode] = field(default_factory=dict)
     notes: list[str] = field(default_factory=list)
 
@@ -112,6 +113,21 @@ class Session:
         key = id(task)
         if key in self._backends:
             return self._backends[key]
+        backends = self.embedded_backends_for(task)
+        if self.models.enabled:
+            from dqaf_tui.llm.selection import select_model_backends
+
+            backends = select_model_backends(backends, task, self.models,
+                                             self.models.settings)
+        self._backends[key] = backends
+        return backends
+
+    def embedded_backends_for(self, task: Task) -> Backends:
+        """The backends for a task without any model (the kinematic progress, the
+        template feedback), whether models are enabled or not; chosen once."""
+        key = id(task)
+        if key in self._embedded:
+            return self._embedded[key]
         from dqaf_tui.analysis.progress import KinematicProgress
 
         refs = self.references(task)
@@ -123,12 +139,7 @@ class Session:
             self._note(f"task {task.name!r} has only one reference demonstration: progress "
                        f"is steadier with 3-5 ('dqaf-tui calibrate' picks them)")
         backends = Backends(semantic=kinematic, kinematic=None, notes=notes)
-        if self.models.enabled:
-            from dqaf_tui.llm.selection import select_model_backends
-
-            backends = select_model_backends(backends, task, self.models,
-                                             self.models.settings)
-        self._backends[key] = backends
+        self._embedded[key] = backends
         return backends
 
     def _note(self, msg: str) -> None:

@@ -31,6 +31,8 @@ class Backlog:
     """Of ``found``, those still to assess (not assessed when found)."""
     assessed: set[str] = field(default_factory=set)
     failed: set[str] = field(default_factory=set)
+    refining: set[str] = field(default_factory=set)
+    """Of ``found``, those assessed provisionally so far: the models' pass follows."""
     told: bool = False
     """The summary was given."""
 
@@ -47,6 +49,8 @@ class Backlog:
             return
         if key not in self.found:
             return
+        if isinstance(ev, Assessed):
+            (self.refining.add if ev.provisional else self.refining.discard)(key)
         if isinstance(ev, StateChanged) and ev.state == EpisodeState.RECORDING:
             self.found.discard(key)  # being recorded: a take of this session
             self.pending.discard(key)
@@ -84,12 +88,15 @@ class Backlog:
     def summary(self) -> str | None:
         """Once, when the backlog is settled: what the scan found, in one line
         (``13 episodes found and assessed``; ``13 episodes found, 2 could not be
-        assessed``). None before, after, and when the scan found nothing."""
+        assessed``; with ``; the models' assessments follow`` when the backlog was
+        assessed provisionally, ``watch.work_queue``). None before, after, and when
+        the scan found nothing."""
         if self.told or not self.settled or not self.found:
             return None
         self.told = True
         n = len(self.found)
         found = f"{n} episode{'s' if n != 1 else ''} found"
+        follow = "; the models' assessments follow" if self.refining else ""
         if not self.failures:
-            return f"{found} and assessed"
-        return f"{found}, {self.failures} could not be assessed"
+            return f"{found} and assessed{follow}"
+        return f"{found}, {self.failures} could not be assessed{follow}"

@@ -8,7 +8,12 @@ Threads:
   or as soon as a change is signalled), feeds new frames to its live assessment, and
   queues finished episodes for analysis; a slow full re-scan every ``rescan_seconds``
   catches anything the observer missed;
-- the *worker* thread assesses queued episodes one at a time and stores the results;
+- two *worker* threads assess finished episodes and store the results
+  (``watch.work_queue``): one the takes recorded while watching, the other the
+  backlog (what the start-up scan found finished): with model stages, first each
+  backlog take's embedded assessment (provisional), then, while no take is being
+  recorded or finished, its model assessment. The operator's take is never behind the
+  backlog;
 - a small pool computes live semantic updates (model calls never hold the loop).
 
 At start-up every episode is fingerprinted: an unchanged, already assessed episode is
@@ -39,8 +44,8 @@ server, and closed again) is re-read every tick: a change is a ``BackendsChanged
 
 from __future__ import annotations
 
+import dataclasses
 import logging
-import queue
 import sqlite3
 import threading
 import time
@@ -66,9 +71,10 @@ from dqaf_tui.store import Store, episode_key
 from dqaf_tui.watch.discovery import episode_dir_of, scan
 from dqaf_tui.watch.live import LiveAssessment
 from dqaf_tui.watch.observer import start_observer
-from dqaf_tui.watch.provisional import is_provisional
+from dqaf_tui.watch.provisional import is_provisional, pending_stages, provisional_note
 from dqaf_tui.watch.store_writes import StoreWrites
 from dqaf_tui.watch.tracker import Tracker
+from dqaf_tui.watch.work_queue import Job, WorkQueue
 
 if TYPE_CHECKING:
     from watchdog.observers.api import BaseObserver
@@ -107,12 +113,16 @@ class Engine:
         self._live_at: dict[str, float] = {}
         self._known: set[str] = set()
         self._busy: set[str] = set()   # queued or being analyzed
+        self._recorded_here: set[str] = set()  # seen recording by this run
+        # backlog takes assessed provisionally, waiting for their model pass:
+        # key -> (the episode read, its folder, its content fingerprint)
+        self._deferred: dict[str, tuple[Episode, Path, str]] = {}
         self._announced: set[str] = set()  # trackers whose first state was emitted
         self._dirty: set[Path] = set()
         self._dirty_lock = threading.Lock()
         self._wake = threading.Event()
         self._stop = threading.Event()
-        self._queue: queue.Queue[str | None] = queue.Queue()
+        self._jobs = WorkQueue(self._quiet)
         self._pool = ThreadPoolExecutor(max_workers=semantic_concurrency,
                                         thread_name_prefix="dqaf-semantic")
         self._threads: list[threading.Thread] = []
@@ -146,7 +156,8 @@ class Engine:
         self._observer, self.observer_kind = start_observer(self.root, self._mark_dirty,
                                                             self.use_polling)
         self.rescan()
-        for target, name in ((self._loop, "dqaf-loop"), (self._work, "dqaf-worker")):
+        for target, name in ((self._loop, "dqaf-loop"), (self._work_live, "dqaf-worker"),
+                             (self._work_backlog, "dqaf-backlog")):
             t = threading.Thread(target=target, name=name, daemon=True)
             t.start()
             self._threads.append(t)
@@ -156,7 +167,7 @@ class Engine:
     def stop(self) -> None:
         self._stop.set()
         self._wake.set()
-        self._queue.put(None)
+        self._jobs.close()
         if self._observer is not None:
             self._observer.stop()
         for t in self._threads:
@@ -189,7 +200,7 @@ class Engine:
         the worker takes it, and its key is in ``_busy`` from before it is queued until
         its analysis ends, so no hand-over between the two looks idle."""
         trackers = list(self.trackers.values())
-        if self._busy or not self._queue.empty() \
+        if self._busy or not self._jobs.empty() \
                 or not all(t.state == EpisodeState.FAILED for t in trackers):
             return False
         analyzing = {r.key for r in self.store.episodes(state=EpisodeState.ANALYZING)}
@@ -363,6 +374,8 @@ class Engine:
             self.writes.best_effort(f"state of {key}", lambda: self.store.set_state(key, state,
                                                                               tr.reason))
             self.emit(StateChanged(key, state=state, reason=tr.reason))
+        if state == EpisodeState.RECORDING:
+            self._recorded_here.add(key)
         if state == EpisodeState.RECORDING and tr.new_frames and self.live:
             now = time.monotonic()
             if now - self._live_at.get(key, 0.0) >= self.live_every_seconds:
@@ -370,7 +383,7 @@ class Engine:
                 self._feed_live(key, tr)
         if state in (EpisodeState.COMPLETE, EpisodeState.ABORTED):
             self._busy.add(key)
-            self._queue.put(key)
+            self._jobs.put(key, Job.LIVE if key in self._recorded_here else Job.BACKLOG)
         elif state == EpisodeState.FAILED:
             self._failure(key, tr.reason or "failed")
 
@@ -386,27 +399,42 @@ class Engine:
 
     # --- the worker ---------------------------------------------------------------
 
-    def _work(self) -> None:
-        while not self._stop.is_set():
-            key = self._queue.get()
-            if key is None:
-                return
-            try:
-                self._analyze(key)
-            except Exception as e:  # one bad episode never stops the others
-                if self._stop.is_set():
-                    return  # stopping: the store may be closed; resumed at the next start
-                reason = str(e) if isinstance(e, DqafError) else f"{type(e).__name__}: {e}"
-                # a reader's DqafError says it all; anything else is a bug: keep its trace
-                logger.log(logging.WARNING if isinstance(e, DqafError) else logging.ERROR,
-                           "assessing %s failed: %s", key, reason,
-                           exc_info=not isinstance(e, DqafError))
-                self._store_failure(key, reason)
-                self.emit(StateChanged(key, state=EpisodeState.FAILED, reason=reason))
-                self._failure(key, reason)
-            finally:
+    def _quiet(self) -> bool:
+        """No take is being recorded, nor waits for or gets its assessment: the model
+        server is free for the backlog (``watch.work_queue``)."""
+        trackers = list(self.trackers.values())
+        return not any(t.state == EpisodeState.RECORDING for t in trackers) \
+            and not (self._busy & self._recorded_here)
+
+    def _work_live(self) -> None:
+        while (key := self._jobs.get_live()) is not None:
+            self._run(key, Job.LIVE)
+
+    def _work_backlog(self) -> None:
+        while (got := self._jobs.get_backlog()) is not None:
+            self._run(*got)
+
+    def _run(self, key: str, job: Job) -> None:
+        try:
+            self._analyze(key, job)
+        except Exception as e:  # one bad episode never stops the others
+            self._deferred.pop(key, None)
+            if self._stop.is_set():
+                return  # stopping: the store may be closed; resumed at the next start
+            reason = str(e) if isinstance(e, DqafError) else f"{type(e).__name__}: {e}"
+            # a reader's DqafError says it all; anything else is a bug: keep its trace
+            logger.log(logging.WARNING if isinstance(e, DqafError) else logging.ERROR,
+                       "assessing %s failed: %s", key, reason,
+                       exc_info=not isinstance(e, DqafError))
+            self._store_failure(key, reason)
+            self.emit(StateChanged(key, state=EpisodeState.FAILED, reason=reason))
+            self._failure(key, reason)
+        finally:
+            if key not in self._deferred:  # else its model pass is queued: still busy
                 self._busy.discard(key)
-                self._refresh_backends()
+            if job is Job.LIVE:
+                self._jobs.wake()  # the backlog's model pass may go on
+            self._refresh_backends()
 
     def _failure(self, key: str, reason: str) -> None:
         """Announce ``key``'s failure (``EngineError``) unless it is the one last
@@ -422,7 +450,7 @@ class Engine:
         self.writes.best_effort(f"failure of {key}",
                           lambda: self.store.set_state(key, EpisodeState.FAILED, reason))
 
-    def _analyze(self, key: str) -> None:
+    def _analyze(self, key: str, job: Job = Job.LIVE) -> None:
         """Claim ``key`` (``Store.claim``: another process, such as ``export``, may be
         assessing it), then assess it unless that process stored an assessment of its
         current content meanwhile. The claim is held until the final assessment is
@@ -434,23 +462,27 @@ class Engine:
                             f"{CLAIM_WAIT_S:g} s")
         with claim:
             latest = self.store.latest_assessment(key)
-            tr = self.trackers[key]
+            path = self._deferred[key][1] if job is Job.MODELS else self.trackers[key].path
             if latest is not None and not is_provisional(latest.report) \
-                    and not self.store.needs_analysis(key, fingerprint(tr.path)):
-                self.trackers.pop(key)
+                    and not self.store.needs_analysis(key, fingerprint(path)):
+                self.trackers.pop(key, None)
                 self.lives.pop(key, None)
+                self._deferred.pop(key, None)
                 self.writes.best_effort(f"state of {key}",
                                   lambda: self.store.set_state(key, EpisodeState.ASSESSED))
-                latency = max(0.0, time.time() - last_change_wall(tr.path))
+                latency = max(0.0, time.time() - last_change_wall(path))
                 self.emit(Assessed(key, assessment_id=latest.id, latency_s=round(latency, 3),
                                    provisional=False, summary={
                                        "score": latest.score, "verdict": latest.verdict,
                                        "major": latest.major, "minor": latest.minor,
                                        "provisional": False}))
                 return
-            self._analyze_claimed(key)
+            if job is Job.MODELS:
+                self._models_pass(key)
+            else:
+                self._analyze_claimed(key, job)
 
-    def _analyze_claimed(self, key: str) -> None:
+    def _analyze_claimed(self, key: str, job: Job) -> None:
         from dqaf_tui.analysis.pipeline import assess
 
         tr = self.trackers.pop(key)
@@ -470,9 +502,47 @@ class Engine:
                 self._store(key, tr.path, ep, task, fp, a, True)
 
             report = live.finish(ep, provisional=shown)
+        elif job is Job.BACKLOG and self._backlog_first(key, tr.path, ep, task, source, fp):
+            return  # its model pass is queued
         else:
             report = assess(ep, task, self.session.backends_for(task), self.session.context(source))
-        if not self._store(key, tr.path, ep, task, fp, report, False):
+        self._store_final(key, tr.path, ep, task, fp, report)
+
+    def _backlog_first(self, key: str, path: Path, ep: Episode, task: Task, source: str,
+                       fp: str) -> bool:
+        """With model stages, store a backlog take's embedded assessment (provisional)
+        and queue its model pass; False (nothing done) without model stages or when the
+        provisional one could not be stored."""
+        from dqaf_tui.analysis.pipeline import assess
+
+        vlm, feedback = pending_stages(self.session.backends_for(task))
+        if not (vlm or feedback):
+            return False
+        embedded = self.session.embedded_backends_for(task)
+        guess = assess(ep, task, dataclasses.replace(embedded, notes=[
+            *embedded.notes, provisional_note(vlm, feedback, queued=True)]),
+            self.session.context(source))
+        if not self._store(key, path, ep, task, fp, guess, True):
+            return False
+        self._deferred[key] = (ep, path, fp)
+        self._jobs.put(key, Job.MODELS)
+        return True
+
+    def _models_pass(self, key: str) -> None:
+        """The model assessment of a backlog take assessed provisionally: unless its
+        recording changed since (the next scan finds it again)."""
+        from dqaf_tui.analysis.pipeline import assess
+
+        ep, path, fp = self._deferred.pop(key)
+        if fingerprint(path) != fp:
+            return
+        task, source = self.session.task_for(path)
+        report = assess(ep, task, self.session.backends_for(task), self.session.context(source))
+        self._store_final(key, path, ep, task, fp, report)
+
+    def _store_final(self, key: str, path: Path, ep: Episode, task: Task, fp: str,
+                     report: Assessment) -> None:
+        if not self._store(key, path, ep, task, fp, report, False):
             self.unstored[key] = fp
             msg = (f"the assessment of {key} could not be stored within "
                    f"{self.store_retry_seconds:g} s: it is assessed again at the next start")

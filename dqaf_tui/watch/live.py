@@ -39,12 +39,12 @@ from dqaf_tui.analysis.telemetry import TelemetryMeasurement, measure
 from dqaf_tui.analysis.thresholds import resolve
 from dqaf_tui.episode import Episode
 from dqaf_tui.events import Alert, Event, LiveUpdate
-from dqaf_tui.llm.guard import Breaker
 from dqaf_tui.report import Assessment, SemanticUpdate
 from dqaf_tui.task import Task
 from dqaf_tui.watch.provisional import (
     ProvisionalSemantic,
     SpeculativeFeedback,
+    pending_stages,
     provisional_note,
 )
 
@@ -81,12 +81,6 @@ class CachedSemantic:
             for t, u in zip(missing, self.inner.trace(episode, task, missing), strict=True):
                 self.cache[_tkey(t)] = u
         return [self.cache[_tkey(t)] for t in times]
-
-
-def _skipping(stage: object) -> bool:
-    """True when ``stage``'s model server is skipped now (its circuit breaker is open)."""
-    breaker = getattr(stage, "breaker", None)
-    return isinstance(breaker, Breaker) and breaker.skipping
 
 
 class LiveAssessment:
@@ -174,12 +168,7 @@ class LiveAssessment:
         feedback writer), the provisional assessment is passed to it first (module
         docstring); the model feedback starts on it at once."""
         b = self.backends
-        # a model semantic stage (``vlm:<model>``, wrapped with its fallback) owes updates,
-        # a model feedback writer owes the feedback: unless their server is being skipped
-        vlm_pending = self.cached is not None and self.cached.name.startswith("vlm:") \
-            and not _skipping(b.semantic)
-        feedback_pending = not isinstance(b.feedback, TemplateFeedback) \
-            and not _skipping(b.feedback)
+        vlm_pending, feedback_pending = pending_stages(b)
         kinematic = CachedSemantic(b.kinematic) if b.kinematic is not None else None
         feedback = b.feedback
         if provisional is not None and (vlm_pending or feedback_pending):

@@ -37,22 +37,43 @@ from dqaf_tui.analysis.backends import (
 )
 from dqaf_tui.analysis.feedback import TemplateFeedback
 from dqaf_tui.analysis.feedback_validation import repair_feedback, validate_feedback
+from dqaf_tui.analysis.pipeline import Backends
 from dqaf_tui.episode import Episode
+from dqaf_tui.llm.guard import Breaker
 from dqaf_tui.report import Assessment, FeedbackItem, SemanticUpdate
 from dqaf_tui.task import Task
 
 PREFIX = "provisional:"
 
 
-def provisional_note(vlm_pending: bool, feedback_pending: bool) -> str:
-    """The provenance note of a provisional assessment, naming what is pending."""
-    what = " and ".join(w for w, pending in (("the final VLM update", vlm_pending),
-                                             ("the model's feedback", feedback_pending))
-                        if pending) or "the model stages"
-    return (f"{PREFIX} {what} {'are' if vlm_pending and feedback_pending else 'is'} still "
-            "being computed; until then kinematic progress stands in for missing VLM "
-            "updates and the feedback is the template's; this assessment is replaced by "
-            "the final one")
+def provisional_note(vlm_pending: bool, feedback_pending: bool, queued: bool = False) -> str:
+    """The provenance note of a provisional assessment, naming what is pending;
+    ``queued``: the model stages have not started on this take (a take of the backlog,
+    ``watch.work_queue``), rather than still being computed."""
+    what = " and ".join(w for w, pending in (
+        ("the VLM's progress" if queued else "the final VLM update", vlm_pending),
+        ("the model's feedback", feedback_pending)) if pending) or "the model stages"
+    are = "are" if vlm_pending and feedback_pending else "is"
+    when = (f"{are} still to come (the takes recorded while watching go first)" if queued
+            else f"{are} still being computed")
+    return (f"{PREFIX} {what} {when}; until then kinematic progress stands in for missing "
+            "VLM updates and the feedback is the template's; this assessment is replaced "
+            "by the final one")
+
+
+def skipping(stage: object) -> bool:
+    """True when ``stage``'s model server is skipped now (its circuit breaker is open)."""
+    breaker = getattr(stage, "breaker", None)
+    return isinstance(breaker, Breaker) and breaker.skipping
+
+
+def pending_stages(backends: Backends) -> tuple[bool, bool]:
+    """(a model semantic stage, ``vlm:<model>`` with its fallback, owes updates; a model
+    feedback writer owes the feedback), each unless its server is being skipped: what
+    a provisional assessment would leave pending."""
+    sem, fb = backends.semantic, backends.feedback
+    vlm = sem is not None and sem.name.startswith("vlm:") and not skipping(sem)
+    return vlm, not isinstance(fb, TemplateFeedback) and not skipping(fb)
 
 
 def is_provisional(report: Mapping[str, Any]) -> bool:

@@ -6,7 +6,8 @@ so with newest-first order the cursor follows the latest episode). Live progress
 rewrites the state cell of its row (:meth:`QueueTable.show_live`).
 
 The state cell of a take assessed provisionally (the models' final assessment is
-pending, ``watch.provisional``) reads "◌ provisional" until the final one arrives.
+pending or queued, ``watch.provisional``) reads "◌ provisional" until the final one
+arrives.
 The verdict cell words the verdict as :mod:`~dqaf_tui.widgets.verdict_style` does
 (``cannot judge: redo`` without a score, ``pass, 2 to fix``); for a take that failed or
 stopped without an assessment it shows the beginning of the reason.
@@ -66,13 +67,13 @@ def state_cell(row: QueueRow, live: LiveUpdate | None, narrow: bool = False) -> 
                         style="bold red")
         seconds = f" {live.duration_s:.0f}s" if live is not None else ""
         return Text(f"● rec{seconds}", style="bold red")
+    if row.state in (EpisodeState.ANALYZING, EpisodeState.ASSESSED) \
+            and row.report is not None and is_provisional(row.report):
+        return Text("◌ provisional", style="cyan")
     if row.state == EpisodeState.ANALYZING:
         return Text("◌ analyzing", style="cyan")
     if row.state == EpisodeState.FAILED:
         return Text("✗ failed", style="bold red")
-    if row.state == EpisodeState.ASSESSED and row.report is not None \
-            and is_provisional(row.report):
-        return Text("◌ provisional", style="cyan")
     return Text(row.state, style=_STATE_STYLES.get(row.state, ""))
 
 

@@ -81,3 +81,19 @@ async def test_a_decision_records_the_assessment_on_screen(tmp_path: Path) -> No
         await pilot.press("a")  # now on the final one, on screen
         await settle(pilot)
         assert app.engine.store.decisions("episode_0001")[-1].assessment_id == final
+
+
+def test_a_take_left_analyzing_with_a_provisional_assessment_reads_provisional() -> None:
+    """A backlog take assessed provisionally waits, ``analyzing`` in the store, for its
+    model pass: the queue says what is shown, not that something is being computed."""
+    from dqaf_tui.episode import EpisodeState
+    from dqaf_tui.watch.queue_model import QueueRow
+    from dqaf_tui.widgets.queue_table import state_cell
+
+    first = make_assessment("episode_0001", score=6.4)
+    first.provenance.notes.append(provisional_note(True, True, queued=True))
+    row = QueueRow(key="episode_0001", state=EpisodeState.ANALYZING,
+                   report=first.model_dump(mode="json"))
+    assert str(state_cell(row, None)) == "◌ provisional"
+    bare = QueueRow(key="episode_0001", state=EpisodeState.ANALYZING, report=None)
+    assert str(state_cell(bare, None)) == "◌ analyzing"

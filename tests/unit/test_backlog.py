@@ -54,3 +54,23 @@ def test_an_empty_scan_says_nothing() -> None:
     b = Backlog()
     b.scanned()
     assert b.settled and b.summary() is None
+
+
+def test_a_backlog_assessed_provisionally_says_the_models_follow() -> None:
+    b = Backlog()
+    for key in ("a", "b"):
+        found(b, key)
+    b.scanned()
+    b.apply(Assessed("a", assessment_id=1, provisional=True))
+    b.apply(Assessed("b", assessment_id=2, provisional=True))
+    b.apply(Assessed("a", assessment_id=3, provisional=False))  # a's model pass came
+    assert b.summary() == "2 episodes found and assessed; the models' assessments follow"
+
+
+def test_a_backlog_whose_model_passes_all_came_says_nothing_of_them() -> None:
+    b = Backlog()
+    found(b, "a")
+    b.apply(Assessed("a", assessment_id=1, provisional=True))
+    b.apply(Assessed("a", assessment_id=2, provisional=False))
+    b.scanned()
+    assert b.summary() == "1 episode found and assessed"
