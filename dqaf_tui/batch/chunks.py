@@ -10,7 +10,8 @@ and the handles, nothing else: no store, no output.
 
 from __future__ import annotations
 
-from collections.abc import Iterator, Sequence
+import os
+from collections.abc import Callable, Iterator, Sequence
 from typing import TYPE_CHECKING
 
 from dqaf_tui.errors import DqafError
@@ -18,6 +19,8 @@ from dqaf_tui.report import Assessment, ReadFailure
 from dqaf_tui.session import Session
 
 if TYPE_CHECKING:
+    from concurrent.futures import Executor
+
     from dqaf_tui.episode import Episode
     from dqaf_tui.handles import Handle
     from dqaf_tui.task import Task
@@ -44,19 +47,36 @@ def _assessed(session: Session, handle: Handle, task: Task, source: str, episode
         return failure(handle, e)
 
 
-def assess_chunk(session: Session, handles: Sequence[Handle]) -> list[Result]:
+def assess_chunk(session: Session, handles: Sequence[Handle],
+                 checks: Executor | None = None) -> list[Result]:
     """The result of each handle, in order: its report, or a failure naming it; the
-    episodes of one task are assessed together (``assess_many``: one alignment pass)."""
+    episodes of one task are assessed together (``assess_many``: one alignment pass).
+
+    With ``checks`` (a pool of one thread), each LeRobot episode's videos have their
+    first frame decoded there while the next episodes of the chunk are read
+    (``EpisodeHandle.load_soon``); the episodes are complete before any is assessed,
+    so the results are the same."""
     from dqaf_tui.analysis.pipeline import assess_many
+    from dqaf_tui.sources.detect import EpisodeHandle
 
     out: list[Result | None] = [None] * len(handles)
     groups: dict[int, tuple[Task, str, list[tuple[int, Episode]]]] = {}
+    started: list[tuple[int, list[tuple[int, Episode]], Callable[[], Episode]]] = []
     for i, h in enumerate(handles):
         try:
             task, source = session.task_for(h.path)
-            groups.setdefault(id(task), (task, source, []))[2].append((i, h.load()))
+            items = groups.setdefault(id(task), (task, source, []))[2]
+            if checks is not None and isinstance(h, EpisodeHandle):
+                started.append((i, items, h.load_soon(checks)))
+            else:
+                started.append((i, items, h.load))
         except DqafError as e:
             out[i] = failure(h, e)
+    for i, items, finish in started:
+        try:
+            items.append((i, finish()))
+        except DqafError as e:
+            out[i] = failure(handles[i], e)
     for task, source, items in groups.values():
         reports: Sequence[Result]
         try:
@@ -78,9 +98,28 @@ def chunks(n: int, workers: int) -> list[tuple[int, int]]:
 
 
 def sequential(session: Session, handles: Sequence[Handle]) -> Iterator[Result]:
-    """Every handle's result in this process, chunk by chunk."""
-    for a, b in chunks(len(handles), 1):
-        yield from assess_chunk(session, handles[a:b])
+    """Every handle's result in this process, chunk by chunk. Where this process may
+    run on more than one CPU, the first-frame decodes of LeRobot videos (FFmpeg,
+    outside Python's lock) run on a thread of their own meanwhile
+    (:func:`assess_chunk`): the same results, in the same order."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    checks = ThreadPoolExecutor(1, thread_name_prefix="dqaf-video-check") \
+        if _cpus() > 1 else None
+    try:
+        for a, b in chunks(len(handles), 1):
+            yield from assess_chunk(session, handles[a:b], checks)
+    finally:
+        if checks is not None:
+            checks.shutdown(wait=True, cancel_futures=True)
+
+
+def _cpus() -> int:
+    """CPUs this process may run on."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        return os.cpu_count() or 1
 
 
 def prepare(session: Session, handles: Sequence[Handle]) -> None:

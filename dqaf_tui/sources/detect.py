@@ -35,13 +35,17 @@ import re
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, TypeVar
 
 from dqaf_tui.episode import Episode, SourceFormat
 from dqaf_tui.errors import DqafError, EpisodeReadError
 
 if TYPE_CHECKING:
+    from concurrent.futures import Executor
+
     from dqaf_tui.task import McapTopics
+
+T = TypeVar("T")
 
 DATA_FILE = "data.json"
 INFO_FILE = os.path.join("meta", "info.json")
@@ -77,10 +81,27 @@ class EpisodeHandle:
     _loader: Callable[[], Episode] = field(repr=False, compare=False)
     index: int | None = None
     refused: EpisodeReadError | None = field(default=None, compare=False)
+    _soon: Callable[[Executor], Callable[[], Episode]] | None = field(
+        default=None, repr=False, compare=False)
 
     def load(self) -> Episode:
+        return self._guarded(self._loader)
+
+    def load_soon(self, checks: Executor) -> Callable[[], Episode]:
+        """``load()`` in two steps: what can be read now is, and the callable returned
+        gives the Episode (or raises what ``load()`` raises), after the work handed to
+        ``checks`` meanwhile (a LeRobot episode: its videos' first-frame decodes,
+        ``LeRobotDataset.read_soon``). A format without such work is loaded now."""
+        soon = self._soon
+        if soon is None:
+            episode = self.load()
+            return lambda: episode
+        finish = self._guarded(lambda: soon(checks))
+        return lambda: self._guarded(finish)
+
+    def _guarded(self, step: Callable[[], T]) -> T:
         try:
-            return self._loader()
+            return step()
         except EpisodeReadError:
             raise
         except (OSError, ValueError, KeyError, TypeError, IndexError) as e:
@@ -169,7 +190,8 @@ def _lerobot(root: Path, robot_hint: str | None) -> list[EpisodeHandle]:
             raise err
 
         return [EpisodeHandle(root.name, root, SourceFormat.LEROBOT, fail)]
-    return [EpisodeHandle(h.id, root, SourceFormat.LEROBOT, h.load, h.index) for h in ds]
+    return [EpisodeHandle(h.id, root, SourceFormat.LEROBOT, h.load, h.index,
+                          _soon=h.load_soon) for h in ds]
 
 
 def _is_dataset(path: Path) -> bool:

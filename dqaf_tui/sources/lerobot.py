@@ -25,10 +25,10 @@ Contract:
 from __future__ import annotations
 
 import json
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -48,7 +48,10 @@ from dqaf_tui.sources.lerobot_meta import (
     read_v3_episodes,
 )
 from dqaf_tui.sources.parquet_columns import read_columns
-from dqaf_tui.sources.video import VideoFrames, VideoProbeError, probe_video
+from dqaf_tui.sources.video import VideoFrames, VideoProbeError, check_decodes, demux_video
+
+if TYPE_CHECKING:
+    from concurrent.futures import Executor, Future
 
 INFO_FILE = Path("meta") / "info.json"
 STATE_KEY = "observation.state"
@@ -152,15 +155,34 @@ class LeRobotDataset:
 
     def read(self, meta: EpisodeMeta) -> Episode:
         """Read one episode (see the module docstring)."""
+        return self.read_soon(meta)()
+
+    def read_soon(self, meta: EpisodeMeta, checks: Executor | None = None,
+                  ) -> Callable[[], Episode]:
+        """:meth:`read` in two steps: the rows are read and the videos demuxed now, and
+        the callable returned gives the Episode. With ``checks`` (a pool of one thread),
+        the decode of each video's first frame (``video.check_decodes``) runs there in
+        the meantime, and the callable waits for it; without, it runs now. Either way
+        the same Episode, its warnings in the same order, and the same errors (an
+        :class:`EpisodeReadError`, raised here or by the callable)."""
         try:
-            return self._read(meta)
+            part = self._start(meta, checks)
         except EpisodeReadError:
             raise
         except (OSError, ValueError, KeyError, TypeError, IndexError) as e:
-            raise EpisodeReadError(meta.data_file, f"episode {meta.index} cannot be read "
-                                                   f"({type(e).__name__}: {e})") from None
+            raise _unreadable(meta, e) from None
 
-    def _read(self, meta: EpisodeMeta) -> Episode:
+        def finish() -> Episode:
+            try:
+                return self._finish(meta, part)
+            except EpisodeReadError:
+                raise
+            except (OSError, ValueError, KeyError, TypeError, IndexError) as e:
+                raise _unreadable(meta, e) from None
+
+        return finish
+
+    def _start(self, meta: EpisodeMeta, checks: Executor | None) -> _Started:
         table = self._rows(meta)
         if table.num_rows == 0:
             raise EpisodeReadError(meta.data_file, f"holds no rows of episode {meta.index}")
@@ -182,18 +204,24 @@ class LeRobotDataset:
         if meta.length is not None and meta.length != n:
             warnings.append(f"episode list says {meta.length} frames, the data has {n}")
         task = self._task_text(meta, table)
+        videos = [self._video(meta, key, n, checks) for key in self.video_keys]
+        return _Started(state_raw, action_raw, mapping, action_cols, t, task, warnings,
+                        videos)
+
+    def _finish(self, meta: EpisodeMeta, part: _Started) -> Episode:
+        mapping, warnings, n = part.mapping, part.warnings, len(part.t)
         frames: dict[str, VideoFrames] = {}
-        for key in self.video_keys:
-            src = self._video(meta, key, n, warnings)
+        for video in part.videos:  # their warnings in camera order, after the others
+            src = video(warnings)
             if src is not None:
                 frames[src.camera] = src
         command = np.full((n, mapping.profile.dim), np.nan)
-        ok = action_cols >= 0
-        command[:, ok] = action_raw[:, action_cols[ok]]
+        ok = part.action_cols >= 0
+        command[:, ok] = part.action_raw[:, part.action_cols[ok]]
         ep = Episode(id=f"episode_{meta.index:06d}", path=self.root,
                      source_format=SourceFormat.LEROBOT, robot=mapping.profile, fps=self.fps,
-                     t=t, state=mapping.apply(state_raw), command=command,
-                     status=EpisodeState.COMPLETE, frames=dict(frames), task_text=task,
+                     t=part.t, state=mapping.apply(part.state_raw), command=command,
+                     status=EpisodeState.COMPLETE, frames=dict(frames), task_text=part.task,
                      meta={"episode_index": meta.index, "data_file": str(meta.data_file),
                            "codebase_version": self.version, "robot_type": self.robot_type,
                            "tasks": list(meta.tasks)})
@@ -259,28 +287,90 @@ class LeRobotDataset:
             return self._task_names.get(int(first)) if first is not None else None
         return None
 
-    def _video(self, meta: EpisodeMeta, key: str, n: int, warnings: list[str],
-               ) -> VideoFrames | None:
+    def _video(self, meta: EpisodeMeta, key: str, n: int, checks: Executor | None,
+               ) -> _Video:
+        """Camera ``key`` of the episode: missing, demuxed (its first frame checked now,
+        or on ``checks``), or refused; what the episode gets of it, and the warning it
+        adds, once the check is done (:data:`_Video`)."""
         camera = key.removeprefix("observation.images.")
         loc = meta.videos.get(key)
         if loc is None or not loc[0].is_file():
-            warnings.append(f"video {key} missing for episode {meta.index}: telemetry only")
-            return None
+            return _warning(f"video {key} missing for episode {meta.index}: telemetry only")
         if not self.probe_videos:
-            return None
+            return _warning(None)
         vinfo = (self.features.get(key) or {}).get("info") or {}
         fps = vinfo.get("video.fps") if isinstance(vinfo, dict) else None
         try:
-            src = probe_video(loc[0], camera, loc[1], loc[2],
+            src = demux_video(loc[0], camera, loc[1], loc[2],
                               float(fps) if isinstance(fps, int | float) else self.fps)
         except VideoProbeError as e:
-            warnings.append(f"video {key} of episode {meta.index} cannot be decoded ({e}): "
-                            "telemetry only")
-            return None
-        if len(src) != n:
-            warnings.append(f"video {key} of episode {meta.index} has {len(src)} frames for "
-                            f"{n} rows")
-        return src
+            return _warning(_undecodable(meta, key, e))
+        check: Future[VideoFrames] | None = None
+        refused: VideoProbeError | None = None
+        if checks is not None:
+            check = checks.submit(check_decodes, src)
+        else:
+            try:
+                check_decodes(src)
+            except VideoProbeError as e:
+                refused = e
+
+        def video(warnings: list[str]) -> VideoFrames | None:
+            error = refused
+            if check is not None:
+                try:
+                    check.result()
+                except VideoProbeError as e:
+                    error = e
+            if error is not None:
+                warnings.append(_undecodable(meta, key, error))
+                return None
+            if len(src) != n:
+                warnings.append(f"video {key} of episode {meta.index} has {len(src)} frames "
+                                f"for {n} rows")
+            return src
+
+        return video
+
+
+#: One camera of an episode being read: called with the episode's warnings once the
+#: rest is read, it adds its own (missing, undecodable, frame count) and gives the
+#: frames, or None.
+_Video = Callable[[list[str]], "VideoFrames | None"]
+
+
+def _warning(text: str | None) -> _Video:
+    """A camera that adds ``text`` (if any) to the warnings and gives no frames."""
+
+    def video(warnings: list[str]) -> VideoFrames | None:
+        if text is not None:
+            warnings.append(text)
+        return None
+
+    return video
+
+
+def _undecodable(meta: EpisodeMeta, key: str, e: VideoProbeError) -> str:
+    return f"video {key} of episode {meta.index} cannot be decoded ({e}): telemetry only"
+
+
+def _unreadable(meta: EpisodeMeta, e: Exception) -> EpisodeReadError:
+    return EpisodeReadError(meta.data_file, f"episode {meta.index} cannot be read "
+                                            f"({type(e).__name__}: {e})")
+
+
+@dataclass
+class _Started:
+    """An episode whose rows are read and whose videos are demuxed (``read_soon``)."""
+
+    state_raw: np.ndarray
+    action_raw: np.ndarray
+    mapping: JointMapping
+    action_cols: np.ndarray
+    t: np.ndarray
+    task: str | None
+    warnings: list[str]
+    videos: list[_Video]
 
 
 @dataclass(frozen=True)
@@ -305,6 +395,11 @@ class LeRobotEpisode:
     def load(self) -> Episode:
         """The Episode; raises :class:`EpisodeReadError`."""
         return self.dataset.read(self.meta)
+
+    def load_soon(self, checks: Executor) -> Callable[[], Episode]:
+        """``load()`` in two steps, its videos' first frames decoded on ``checks``
+        meanwhile (``LeRobotDataset.read_soon``)."""
+        return self.dataset.read_soon(self.meta, checks)
 
 
 def read_lerobot_dataset(root: Path | str, robot_hint: str | None = None,

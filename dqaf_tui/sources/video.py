@@ -148,8 +148,19 @@ def probe_video(path: Path, camera: str, from_timestamp: float = 0.0,
     frame of tolerance), as a :class:`VideoFrames`.
 
     Raises :class:`VideoProbeError` when the file cannot be opened, holds no video
-    stream, has no frame in the span, or its first frame does not decode.
+    stream, has no frame in the span, or its first frame does not decode: it is
+    :func:`check_decodes` of :func:`demux_video`.
     """
+    return check_decodes(demux_video(path, camera, from_timestamp, to_timestamp, fps))
+
+
+def demux_video(path: Path, camera: str, from_timestamp: float = 0.0,
+                to_timestamp: float | None = None, fps: float | None = None,
+                ) -> VideoFrames:
+    """The frames of ``path`` in the span, found by demuxing its packets (the first
+    part of :func:`probe_video`); nothing decoded yet, the file closed. Raises
+    :class:`VideoProbeError` when the file cannot be opened, holds no video stream or
+    no frame in the span."""
     import av
 
     try:
@@ -196,6 +207,14 @@ def probe_video(path: Path, camera: str, from_timestamp: float = 0.0,
         container.close()
         raise VideoProbeError(f"cannot be read ({e})") from None
     container.close()
+    return out
+
+
+def check_decodes(out: VideoFrames) -> VideoFrames:
+    """``out`` (from :func:`demux_video`) once its first frame has decoded (the second
+    part of :func:`probe_video`), the file closed again. Raises
+    :class:`VideoProbeError` when it does not. FFmpeg decodes without Python's lock
+    held, so another thread may run this while the caller goes on."""
     try:
         out._open(probing=True)
         first = out._decode(int(out.pts[0]))
