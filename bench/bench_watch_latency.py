@@ -1,7 +1,7 @@
 """Watcher latency: from the last frame written to the assessment stored.
 
     python bench/bench_watch_latency.py [--scale 1.0] [--semantic-s 2.0] [--feedback-s 3.0]
-                                        [--no-offline]
+                                        [--backlog 6] [--no-offline]
 
 The simulator records a 50 s episode (``--scale 0.2``: 10 s) at the recording rate,
 with head-camera images, into a folder watched by the engine (``watch.engine.Engine``),
@@ -19,6 +19,11 @@ engine's ``Assessed`` events (each assessment is committed to the store just bef
   assessment (target <= 3 s: the feedback call starts with the provisional assessment,
   beside the final VLM update, and is reused when that update leaves the evidence as
   it was; its floor is the feedback call itself, ``--feedback-s``);
+- with a backlog (``--backlog N``, default 6: takes of 20 s the start-up scan finds,
+  the take recorded 1 s after start, same server): seconds from start to the
+  backlog's last first (provisional, embedded) assessment, and the take's provisional
+  and final figures as above (it has a worker of its own; the backlog's model passes
+  wait while it is recorded: at most the one under way competes with it);
 - for comparison, offline: the same episode assessed after it ended with the same
   server, semantic updates one at a time and two at a time.
 
@@ -101,28 +106,42 @@ class Watched:
     report: dict[str, Any]
     ended: float
     stored: int
+    backlog_s: float | None = None
 
 
 def watched(session: Session, root: Path, state: Path, key: str,
-            spec: EpisodeSpec) -> Watched:
-    """Record ``spec`` into the watched ``root`` and wait for its final assessment."""
+            spec: EpisodeSpec, backlog: int = 0) -> Watched:
+    """Record ``spec`` into the watched ``root`` and wait for its final assessment;
+    with ``backlog``, that many finished takes are there before the engine starts and
+    the take begins 1 s after it (``Watched.backlog_s``: from the start to the last
+    of their first assessments)."""
     waiter = Waiter()
     (root / key).parent.mkdir(parents=True)
+    old = [f"{TASK}/backlog_{i:04d}" for i in range(backlog)]
+    for i, k in enumerate(old):
+        write_episode(EpisodeSpec(seed=100 + i, duration=20.0, cameras=("color_0",)), root / k)
     engine = Engine(root, session, state_dir=state, on_event=waiter)
+    started = time.time()
     engine.start()
     try:
+        if old:
+            time.sleep(1.0)
         write_episode(spec, root / key, realtime=True)
         t_last, t_mono = time.time(), time.monotonic()
         events = waiter.wait(key, timeout=120)
         report = engine.store.latest_assessment(key)
         stored = len(engine.store.assessment_history(key))
+        with waiter.cond:
+            firsts = [min(e.time for e in waiter.assessed[k]) for k in old
+                      if waiter.assessed.get(k)]
     finally:
         engine.stop()
     assert report is not None
     prov = next((e for e in events if e.provisional), None)
     final = next(e for e in events if not e.provisional)
     return Watched(None if prov is None else prov.time - t_last, final.time - t_last, final,
-                   report.report, t_mono, stored)
+                   report.report, t_mono, stored,
+                   max(firsts) - started if len(firsts) == len(old) and old else None)
 
 
 def offline(task_file: Path, episode: Path, models: ModelOptions, concurrency: int,
@@ -151,6 +170,8 @@ def main(argv: list[str] | None = None) -> int:
                     help="episode length as a fraction of 50 s (delays unchanged)")
     ap.add_argument("--semantic-s", type=float, default=2.0)
     ap.add_argument("--feedback-s", type=float, default=3.0)
+    ap.add_argument("--backlog", type=int, default=6,
+                    help="finished takes found at start-up for figure (c) (0: skip it)")
     ap.add_argument("--no-offline", action="store_true", help="skip the offline figures")
     a = ap.parse_args(argv)
     spec = EpisodeSpec(seed=7, duration=50.0 * a.scale, cameras=("color_0",))
@@ -198,6 +219,16 @@ def main(argv: list[str] | None = None) -> int:
                   f"frame ({feedback} feedback: "
                   f"{'reused' if feedback == 1 else 'asked again'}); {w.stored} assessments "
                   f"stored; final: {describe(w.report)}")
+            if a.backlog:
+                w = watched(Session(task_file=src.task_file, models=models), tmp / "c",
+                            tmp / "sc", key, spec, backlog=a.backlog)
+                prov = "none" if w.provisional_s is None else f"{w.provisional_s:6.2f} s"
+                took = "not all" if w.backlog_s is None else f"{w.backlog_s:.2f} s"
+                print(f"(c) with a backlog of {a.backlog} takes of 20 s found at start-up, "
+                      f"the same server: all had their first assessment {took} after the "
+                      f"start;")
+                print(f"    the take recorded meanwhile: provisional {prov}, final "
+                      f"{w.final_s:6.2f} s after its last frame")
             if not a.no_offline:
                 ep = tmp / "b" / key
                 for c in (1, 2):
