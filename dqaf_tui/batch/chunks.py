@@ -47,36 +47,53 @@ def _assessed(session: Session, handle: Handle, task: Task, source: str, episode
         return failure(handle, e)
 
 
-def assess_chunk(session: Session, handles: Sequence[Handle],
-                 checks: Executor | None = None) -> list[Result]:
-    """The result of each handle, in order: its report, or a failure naming it; the
-    episodes of one task are assessed together (``assess_many``: one alignment pass).
+#: How a handle of a chunk is read when its turn comes: the callable that gives its
+#: episode (or raises), or the exception its reading raised when it started.
+Reading = Callable[[], "Episode"] | Exception
 
-    With ``checks`` (a pool of one thread), each LeRobot episode's videos have their
-    first frame decoded there while the next episodes of the chunk are read
-    (``EpisodeHandle.load_soon``); the episodes are complete before any is assessed,
-    so the results are the same."""
-    from dqaf_tui.analysis.pipeline import assess_many
+
+def start_chunk(handles: Sequence[Handle], ahead: Executor | None) -> list[Reading]:
+    """Start reading the chunk's LeRobot episodes before their turn: with ``ahead`` (a
+    pool of one thread) their rows are read and their videos' first frames decoded
+    there while this thread demuxes the videos and goes on
+    (``EpisodeHandle.load_soon``). Any other handle, or without ``ahead``, is read at
+    its turn. An error is kept for its turn, so that the results come in order."""
     from dqaf_tui.sources.detect import EpisodeHandle
 
+    out: list[Reading] = []
+    for h in handles:
+        if ahead is None or not isinstance(h, EpisodeHandle):
+            out.append(h.load)
+            continue
+        try:
+            out.append(h.load_soon(ahead))
+        except Exception as e:  # raised at its turn: a read error, or a bug, in order
+            out.append(e)
+    return out
+
+
+def assess_chunk(session: Session, handles: Sequence[Handle],
+                 reading: Sequence[Reading] | None = None) -> list[Result]:
+    """The result of each handle, in order: its report, or a failure naming it; the
+    episodes of one task are assessed together (``assess_many``: one alignment pass).
+    ``reading``: how each handle is read (:func:`start_chunk`; default: ``load()`` at
+    its turn). Either way the episodes are complete before any is assessed, and the
+    results are the same."""
+    from dqaf_tui.analysis.pipeline import assess_many
+
+    loads = list(reading) if reading is not None else [h.load for h in handles]
     out: list[Result | None] = [None] * len(handles)
     groups: dict[int, tuple[Task, str, list[tuple[int, Episode]]]] = {}
-    started: list[tuple[int, list[tuple[int, Episode]], Callable[[], Episode]]] = []
     for i, h in enumerate(handles):
         try:
             task, source = session.task_for(h.path)
             items = groups.setdefault(id(task), (task, source, []))[2]
-            if checks is not None and isinstance(h, EpisodeHandle):
-                started.append((i, items, h.load_soon(checks)))
-            else:
-                started.append((i, items, h.load))
+            load = loads[i]
+            if isinstance(load, Exception):
+                raise load
+            items.append((i, load()))
         except DqafError as e:
             out[i] = failure(h, e)
-    for i, items, finish in started:
-        try:
-            items.append((i, finish()))
-        except DqafError as e:
-            out[i] = failure(handles[i], e)
     for task, source, items in groups.values():
         reports: Sequence[Result]
         try:
@@ -99,19 +116,26 @@ def chunks(n: int, workers: int) -> list[tuple[int, int]]:
 
 def sequential(session: Session, handles: Sequence[Handle]) -> Iterator[Result]:
     """Every handle's result in this process, chunk by chunk. Where this process may
-    run on more than one CPU, the first-frame decodes of LeRobot videos (FFmpeg,
-    outside Python's lock) run on a thread of their own meanwhile
-    (:func:`assess_chunk`): the same results, in the same order."""
+    run on more than one CPU, the next chunk's LeRobot episodes start reading
+    (:func:`start_chunk`) before this one is assessed: their rows are read and their
+    videos' first frames decoded (pyarrow and FFmpeg, outside Python's lock) on a
+    thread of their own while this one assesses. The same results, in the same
+    order; the thread ends with the iterator."""
     from concurrent.futures import ThreadPoolExecutor
 
-    checks = ThreadPoolExecutor(1, thread_name_prefix="dqaf-video-check") \
-        if _cpus() > 1 else None
+    bounds = chunks(len(handles), 1)
+    ahead = ThreadPoolExecutor(1, thread_name_prefix="dqaf-read-ahead") \
+        if _cpus() > 1 and bounds else None
     try:
-        for a, b in chunks(len(handles), 1):
-            yield from assess_chunk(session, handles[a:b], checks)
+        reading = start_chunk(handles[slice(*bounds[0])], ahead) if bounds else []
+        for k, (a, b) in enumerate(bounds):
+            current = reading
+            if k + 1 < len(bounds):
+                reading = start_chunk(handles[slice(*bounds[k + 1])], ahead)
+            yield from assess_chunk(session, handles[a:b], current)
     finally:
-        if checks is not None:
-            checks.shutdown(wait=True, cancel_futures=True)
+        if ahead is not None:
+            ahead.shutdown(wait=True, cancel_futures=True)
 
 
 def _cpus() -> int:

@@ -28,7 +28,7 @@ import json
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, TypeVar
 
 import numpy as np
 
@@ -56,6 +56,7 @@ if TYPE_CHECKING:
 INFO_FILE = Path("meta") / "info.json"
 STATE_KEY = "observation.state"
 ACTION_KEY = "action"
+T = TypeVar("T")
 #: The columns an episode is read from (those present).
 _COLUMNS = (STATE_KEY, ACTION_KEY, "timestamp", "frame_index", "episode_index", "task_index")
 
@@ -131,27 +132,34 @@ class LeRobotDataset:
                 return LeRobotEpisode(self, m)
         raise KeyError(f"no episode {index} in {self.root}")
 
-    def _rows(self, meta: EpisodeMeta) -> Any:
-        """The pyarrow table of one episode's rows: the columns read are those the
-        episode needs, through pyarrow's Parquet reader (``parquet_columns``: the
-        table of ``ParquetFile.read``, without loading ``pyarrow.parquet``'s
-        filesystem layer; ``pq.read_table`` would load pyarrow's dataset and compute
-        modules too, a tenth of a second, for one file), in this thread and without
-        pre-buffering (an episode's few columns of a local file gain nothing from
-        pyarrow's thread pools, and on a busy machine each hand-over to them waits for
-        a CPU)."""
+    def _file_rows(self, meta: EpisodeMeta) -> Any:
+        """The pyarrow table of the columns the episode needs of its data file, read
+        through pyarrow's Parquet reader (``parquet_columns``: the table of
+        ``ParquetFile.read``, without loading ``pyarrow.parquet``'s filesystem layer;
+        ``pq.read_table`` would load pyarrow's dataset and compute modules too, a tenth
+        of a second, for one file), in the calling thread and without pre-buffering (an
+        episode's few columns of a local file gain nothing from pyarrow's thread pools,
+        and on a busy machine each hand-over to them waits for a CPU)."""
         path = meta.data_file
         if not path.is_file():
             raise EpisodeReadError(path, f"data file of episode {meta.index} is missing")
         if self._table_cache is not None and self._table_cache[0] == path:
-            table = self._table_cache[1]
-        else:
-            table = read_columns(path, _COLUMNS)
-            if self.is_v3:
-                self._table_cache = (path, table)
-        if "episode_index" in table.column_names:
-            table = episode_rows(table, meta.index)
+            return self._table_cache[1]
+        table = read_columns(path, _COLUMNS)
+        if self.is_v3:
+            self._table_cache = (path, table)
         return table
+
+    def _file_rows_soon(self, meta: EpisodeMeta, checks: Executor) -> Callable[[], Any]:
+        """:meth:`_file_rows` as a callable: a v2.x episode's own file is read on
+        ``checks`` (pyarrow reads outside Python's lock), the callable waits for it; a
+        v3.0 file, shared by several episodes and kept for the next, is read now."""
+        path = meta.data_file
+        if self.is_v3 or not path.is_file():
+            table = self._file_rows(meta)
+            return lambda: table
+        pending = checks.submit(read_columns, path, _COLUMNS)
+        return pending.result
 
     def read(self, meta: EpisodeMeta) -> Episode:
         """Read one episode (see the module docstring)."""
@@ -159,31 +167,44 @@ class LeRobotDataset:
 
     def read_soon(self, meta: EpisodeMeta, checks: Executor | None = None,
                   ) -> Callable[[], Episode]:
-        """:meth:`read` in two steps: the rows are read and the videos demuxed now, and
-        the callable returned gives the Episode. With ``checks`` (a pool of one thread),
-        the decode of each video's first frame (``video.check_decodes``) runs there in
-        the meantime, and the callable waits for it; without, it runs now. Either way
-        the same Episode, its warnings in the same order, and the same errors (an
-        :class:`EpisodeReadError`, raised here or by the callable)."""
+        """:meth:`read` in two steps: what is read now, and a callable that gives the
+        Episode. Without ``checks`` everything is read now, in :meth:`read`'s order.
+        With ``checks`` (a pool of one thread), the work done outside Python's lock goes
+        there: a v2.x episode's rows are read and each video's first frame decoded
+        (``video.check_decodes``) meanwhile, the videos are demuxed now, and the
+        callable waits for them. Either way the same Episode, its warnings in the same
+        order, and the same errors (an :class:`EpisodeReadError`, raised here or by the
+        callable)."""
+        if checks is None:
+            episode = self._guarded(meta, lambda: self._episode(
+                meta, self._file_rows(meta),
+                lambda: [self._video(meta, key, None) for key in self.video_keys]))
+            return lambda: episode
+        ahead = checks
+
+        def start() -> Callable[[], Episode]:
+            rows = self._file_rows_soon(meta, ahead)
+            videos = [self._video(meta, key, ahead) for key in self.video_keys]
+            return lambda: self._episode(meta, rows(), lambda: videos)
+
+        finish = self._guarded(meta, start)
+        return lambda: self._guarded(meta, finish)
+
+    def _guarded(self, meta: EpisodeMeta, step: Callable[[], T]) -> T:
         try:
-            part = self._start(meta, checks)
+            return step()
         except EpisodeReadError:
             raise
         except (OSError, ValueError, KeyError, TypeError, IndexError) as e:
-            raise _unreadable(meta, e) from None
+            raise EpisodeReadError(meta.data_file, f"episode {meta.index} cannot be read "
+                                                   f"({type(e).__name__}: {e})") from None
 
-        def finish() -> Episode:
-            try:
-                return self._finish(meta, part)
-            except EpisodeReadError:
-                raise
-            except (OSError, ValueError, KeyError, TypeError, IndexError) as e:
-                raise _unreadable(meta, e) from None
-
-        return finish
-
-    def _start(self, meta: EpisodeMeta, checks: Executor | None) -> _Started:
-        table = self._rows(meta)
+    def _episode(self, meta: EpisodeMeta, table: Any, videos: Callable[[], list[_Video]],
+                 ) -> Episode:
+        """The Episode of the data file's ``table``; ``videos`` (demuxed when called, or
+        before) after the rows are checked."""
+        if "episode_index" in table.column_names:
+            table = episode_rows(table, meta.index)
         if table.num_rows == 0:
             raise EpisodeReadError(meta.data_file, f"holds no rows of episode {meta.index}")
         for key in (STATE_KEY, ACTION_KEY):
@@ -204,24 +225,18 @@ class LeRobotDataset:
         if meta.length is not None and meta.length != n:
             warnings.append(f"episode list says {meta.length} frames, the data has {n}")
         task = self._task_text(meta, table)
-        videos = [self._video(meta, key, n, checks) for key in self.video_keys]
-        return _Started(state_raw, action_raw, mapping, action_cols, t, task, warnings,
-                        videos)
-
-    def _finish(self, meta: EpisodeMeta, part: _Started) -> Episode:
-        mapping, warnings, n = part.mapping, part.warnings, len(part.t)
         frames: dict[str, VideoFrames] = {}
-        for video in part.videos:  # their warnings in camera order, after the others
-            src = video(warnings)
+        for video in videos():  # their warnings in camera order, after the others
+            src = video(warnings, n)
             if src is not None:
                 frames[src.camera] = src
         command = np.full((n, mapping.profile.dim), np.nan)
-        ok = part.action_cols >= 0
-        command[:, ok] = part.action_raw[:, part.action_cols[ok]]
+        ok = action_cols >= 0
+        command[:, ok] = action_raw[:, action_cols[ok]]
         ep = Episode(id=f"episode_{meta.index:06d}", path=self.root,
                      source_format=SourceFormat.LEROBOT, robot=mapping.profile, fps=self.fps,
-                     t=part.t, state=mapping.apply(part.state_raw), command=command,
-                     status=EpisodeState.COMPLETE, frames=dict(frames), task_text=part.task,
+                     t=t, state=mapping.apply(state_raw), command=command,
+                     status=EpisodeState.COMPLETE, frames=dict(frames), task_text=task,
                      meta={"episode_index": meta.index, "data_file": str(meta.data_file),
                            "codebase_version": self.version, "robot_type": self.robot_type,
                            "tasks": list(meta.tasks)})
@@ -287,8 +302,7 @@ class LeRobotDataset:
             return self._task_names.get(int(first)) if first is not None else None
         return None
 
-    def _video(self, meta: EpisodeMeta, key: str, n: int, checks: Executor | None,
-               ) -> _Video:
+    def _video(self, meta: EpisodeMeta, key: str, checks: Executor | None) -> _Video:
         """Camera ``key`` of the episode: missing, demuxed (its first frame checked now,
         or on ``checks``), or refused; what the episode gets of it, and the warning it
         adds, once the check is done (:data:`_Video`)."""
@@ -315,7 +329,7 @@ class LeRobotDataset:
             except VideoProbeError as e:
                 refused = e
 
-        def video(warnings: list[str]) -> VideoFrames | None:
+        def video(warnings: list[str], n: int) -> VideoFrames | None:
             error = refused
             if check is not None:
                 try:
@@ -333,16 +347,16 @@ class LeRobotDataset:
         return video
 
 
-#: One camera of an episode being read: called with the episode's warnings once the
-#: rest is read, it adds its own (missing, undecodable, frame count) and gives the
-#: frames, or None.
-_Video = Callable[[list[str]], "VideoFrames | None"]
+#: One camera of an episode being read: called with the episode's warnings and its
+#: number of rows once the rest is read, it adds its own warning (missing,
+#: undecodable, frame count) and gives the frames, or None.
+_Video = Callable[[list[str], int], "VideoFrames | None"]
 
 
 def _warning(text: str | None) -> _Video:
     """A camera that adds ``text`` (if any) to the warnings and gives no frames."""
 
-    def video(warnings: list[str]) -> VideoFrames | None:
+    def video(warnings: list[str], n: int) -> VideoFrames | None:
         if text is not None:
             warnings.append(text)
         return None
@@ -352,25 +366,6 @@ def _warning(text: str | None) -> _Video:
 
 def _undecodable(meta: EpisodeMeta, key: str, e: VideoProbeError) -> str:
     return f"video {key} of episode {meta.index} cannot be decoded ({e}): telemetry only"
-
-
-def _unreadable(meta: EpisodeMeta, e: Exception) -> EpisodeReadError:
-    return EpisodeReadError(meta.data_file, f"episode {meta.index} cannot be read "
-                                            f"({type(e).__name__}: {e})")
-
-
-@dataclass
-class _Started:
-    """An episode whose rows are read and whose videos are demuxed (``read_soon``)."""
-
-    state_raw: np.ndarray
-    action_raw: np.ndarray
-    mapping: JointMapping
-    action_cols: np.ndarray
-    t: np.ndarray
-    task: str | None
-    warnings: list[str]
-    videos: list[_Video]
 
 
 @dataclass(frozen=True)

@@ -16,11 +16,11 @@ import numpy as np
 import pytest
 from fixtures_writers import VIDEO_KEY, cut_media_data, synthetic_episode, write_lerobot
 
-from dqaf_tui.batch.chunks import assess_chunk, sequential
+from dqaf_tui.batch.chunks import assess_chunk, sequential, start_chunk
 from dqaf_tui.episode import Episode
 from dqaf_tui.errors import EpisodeReadError
 from dqaf_tui.session import Session
-from dqaf_tui.sources import video
+from dqaf_tui.sources import lerobot, video
 from dqaf_tui.sources.detect import discover
 from dqaf_tui.sources.lerobot import LeRobotDataset
 
@@ -96,25 +96,32 @@ def test_reading_ahead_gives_the_episodes_of_reading_one_at_a_time(tmp_path: Pat
                         ".parquet") + ": data file of episode 7 is missing")
 
 
-def test_the_first_frames_are_decoded_on_the_pool_and_the_caller_waits(
+def test_rows_and_first_frames_are_read_on_the_pool_and_the_caller_waits(
         tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     root = _dataset(tmp_path)
-    where: list[str] = []
-    real = video.check_decodes
+    where: list[tuple[str, str]] = []
+    decode, read = video.check_decodes, lerobot.read_columns
 
-    def watched(frames: video.VideoFrames) -> video.VideoFrames:
-        where.append(threading.current_thread().name)
-        return real(frames)
+    def watched_decode(frames: video.VideoFrames) -> video.VideoFrames:
+        where.append(("decode", threading.current_thread().name))
+        return decode(frames)
 
-    monkeypatch.setattr("dqaf_tui.sources.lerobot.check_decodes", watched)
+    def watched_read(*args: Any, **kwargs: Any) -> Any:
+        where.append(("read", threading.current_thread().name))
+        return read(*args, **kwargs)
+
+    monkeypatch.setattr(lerobot, "check_decodes", watched_decode)
+    monkeypatch.setattr(lerobot, "read_columns", watched_read)
     ds = LeRobotDataset(root)
     with ThreadPoolExecutor(1, thread_name_prefix="checks") as pool:
         ep = ds.episode(0).load_soon(pool)()
-    assert where and all(n.startswith("checks") for n in where)
+    assert [w for w, _ in where] == ["read", "decode"]
+    assert all(n.startswith("checks") for _, n in where)
     assert ep.frames["cam_high"].read(3) is not None
     where.clear()
     ds.episode(2).load()
-    assert where == [threading.current_thread().name]
+    here = threading.current_thread().name
+    assert where == [("read", here), ("decode", here)]
 
 
 def _untimed(results: list[Any]) -> list[dict[str, Any]]:
@@ -135,7 +142,7 @@ def test_a_chunk_read_ahead_gives_the_same_reports(tmp_path: Path) -> None:
     handles = discover(root) + discover(raw)
     plain = _untimed(assess_chunk(session, handles))
     with ThreadPoolExecutor(1) as pool:
-        ahead = _untimed(assess_chunk(session, handles, pool))
+        ahead = _untimed(assess_chunk(session, handles, start_chunk(handles, pool)))
     assert ahead == plain
     assert [("error" in r) for r in plain] == [False] * 7 + [True, False]
     assert _untimed(list(sequential(session, handles))) == plain
@@ -146,8 +153,8 @@ def test_the_batch_leaves_no_thread_behind(tmp_path: Path) -> None:
     session = Session()
     results = list(sequential(session, discover(root)))
     assert len(results) == 8
-    assert not [t for t in threading.enumerate() if t.name.startswith("dqaf-video-check")]
+    assert not [t for t in threading.enumerate() if t.name.startswith("dqaf-read-ahead")]
     stopped = sequential(session, discover(root))
     next(stopped)
     stopped.close()  # stopped early, as by an interrupt
-    assert not [t for t in threading.enumerate() if t.name.startswith("dqaf-video-check")]
+    assert not [t for t in threading.enumerate() if t.name.startswith("dqaf-read-ahead")]
