@@ -12,6 +12,14 @@ way. A decoder with FFmpeg's frame threads (H.264, HEVC) keeps them: they defer 
 broken frame's error to the next call, which the message names, so one thread would
 change what a broken video's warning says.
 
+The packets of an AV1 stream in an MP4 file are listed without FFmpeg's AV1 parser
+(``fflags=+noparse``): the parser copies every packet to read its frame header, which
+is a third of the probe's demuxing, and changes no time, size or count there (the MP4
+index gives them); the keyframe flags are then the file's sync samples, the ones
+FFmpeg's own seeks use, rather than the frame headers'. Any other file, and one that
+does not open so, is demuxed as FFmpeg opens it by default; the first frame is always
+decoded from a file opened by default.
+
 :class:`VideoFrames` then serves ``read(index)``: the container is opened at the first
 read and kept; a read seeks to the keyframe at or before the frame and decodes forward,
 except when decoding on from the last frame decoded costs fewer frames than the seek
@@ -163,8 +171,10 @@ def demux_video(path: Path, camera: str, from_timestamp: float = 0.0,
     no frame in the span."""
     import av
 
+    container = _av1_in_mp4(path)
     try:
-        container = av.open(str(path))
+        if container is None:
+            container = av.open(str(path))
     except Exception as e:  # FFmpeg errors are OSError/ValueError subclasses, and more
         raise VideoProbeError(f"cannot be opened ({e})") from None
     try:
@@ -208,6 +218,26 @@ def demux_video(path: Path, camera: str, from_timestamp: float = 0.0,
         raise VideoProbeError(f"cannot be read ({e})") from None
     container.close()
     return out
+
+
+def _av1_in_mp4(path: Path) -> Any:
+    """``path`` opened without FFmpeg's parsers if it is an MP4 file whose first video
+    stream is AV1 (module docstring), else None (closed again, or not opened)."""
+    import av
+
+    try:
+        container = av.open(str(path), options={"fflags": "+noparse"})
+    except Exception:  # opened by default next: its error is the one reported
+        return None
+    try:
+        video = container.streams.video
+        if video and "mp4" in container.format.name.split(",") \
+                and video[0].codec_context.codec.canonical_name == "av1":
+            return container
+    except Exception:
+        pass
+    container.close()
+    return None
 
 
 def check_decodes(out: VideoFrames) -> VideoFrames:

@@ -1,7 +1,8 @@
 """The video probe on broken files: real AV1 videos of the G1 dataset and H.264 ones
 written here, cut and overwritten where a copy or a disk goes wrong. Each is refused (or
-shortened) with the message it had when the probe decoded on the decoder's own threads;
-the AV1 decoder (dav1d) now probes on one thread and starts none."""
+shortened) with the message it had when the probe decoded on the decoder's own threads
+and demuxed with FFmpeg's parsers; the AV1 decoder (dav1d) now probes on one thread and
+starts none, and AV1 in MP4 is listed without the parser, to the same frames."""
 
 from __future__ import annotations
 
@@ -191,3 +192,45 @@ def test_the_av1_probe_starts_no_decoder_thread(real_data_dir: Path,
         assert cam.read(5) is not None  # the read path keeps them
         assert seen[-1] > before
         cam.close()
+
+
+def _parsed_packets(path: Path) -> tuple[list[int], list[int]]:
+    """Frame and keyframe times of ``path`` demuxed as FFmpeg opens it by default (its
+    AV1 parser on): what the probe listed before it skipped that parser."""
+    with av.open(str(path)) as c:
+        stream = c.streams.video[0]
+        pts, keys = set(), set()
+        try:
+            for p in c.demux(stream):
+                if p.pts is None or p.size == 0:
+                    continue
+                pts.add(int(p.pts))
+                if p.is_keyframe:
+                    keys.add(int(p.pts))
+        except Exception:
+            pass
+    return sorted(pts), sorted(keys)
+
+
+@pytest.mark.realdata
+def test_av1_in_mp4_is_listed_without_the_parser_with_the_same_frames(
+        real_data_dir: Path, av1: Path, tmp_path: Path) -> None:
+    from dqaf_tui.sources.video import _av1_in_mp4, demux_video
+
+    (p0, s0), (p1, _s1) = _packets(av1, 2)
+    files = [*sorted((real_data_dir / "videos").rglob("*.mp4")), av1,
+             _cut(av1, tmp_path / "half.mp4", av1.stat().st_size // 2),
+             _cut(av1, tmp_path / "after_first.mp4", p1),
+             _overwrite(av1, tmp_path / "key_noise.mp4", p0 + 8, p0 + s0)]
+    for path in files:
+        fast = _av1_in_mp4(path)
+        assert fast is not None, path.name  # the parser is skipped for these
+        fast.close()
+        got = demux_video(path, "cam_high", fps=30.0)
+        assert got.key_pts is not None
+        assert (got.pts.tolist(), got.key_pts.tolist()) == _parsed_packets(path), path.name
+    h264 = write_video(tmp_path / "h264.mp4", list(range(37)), faststart=True)
+    assert _av1_in_mp4(h264) is None
+    garbage = tmp_path / "garbage.mp4"
+    garbage.write_bytes(b"\x00not a video\x01" * 100)
+    assert _av1_in_mp4(garbage) is None
