@@ -20,7 +20,7 @@ from pydantic import BaseModel
 
 from dqaf_tui.analysis.fusion import fuse
 from dqaf_tui.analysis.pipeline import Backends
-from dqaf_tui.events import Assessed, BackendsChanged, Event, StateChanged
+from dqaf_tui.events import Assessed, BackendsChanged, Event
 from dqaf_tui.llm.client import LlmError, OllamaClient, deadline_scope
 from dqaf_tui.llm.config import OllamaSettings
 from dqaf_tui.llm.guard import Breaker
@@ -105,6 +105,10 @@ class Events:
                     and (key is None or e.episode == key)]
 
 
+def finals(events: Events) -> dict[str | None, Assessed]:
+    return {e.episode: e for e in events.of(Assessed) if not e.provisional}
+
+
 def test_a_server_that_never_answers_costs_one_deadline_then_is_skipped(
         tmp_path: Path) -> None:
     # the task and its expert live outside the watched folder: only the two takes are
@@ -125,14 +129,17 @@ def test_a_server_that_never_answers_costs_one_deadline_then_is_skipped(
         engine.start()
         try:
             end = time.monotonic() + 60
-            while time.monotonic() < end and len(events.of(Assessed)) < 2:
+            while time.monotonic() < end and len(finals(events)) < 2:
                 time.sleep(0.05)
-            done = {e.episode: e for e in events.of(Assessed)}
+            done = finals(events)
             assert set(done) == set(keys)
-            began = {e.episode: e.time for e in events.of(StateChanged)
-                     if e.state == "analyzing"}
-            first, second = sorted(keys, key=lambda k: began[k])
-            spent = {k: done[k].time - began[k] for k in keys}
+            # the backlog's embedded (provisional) assessments came first, then the model
+            # passes one after the other
+            provisional = [e for e in events.of(Assessed) if e.provisional]
+            assert {e.episode for e in provisional} == set(keys)
+            first, second = sorted(keys, key=lambda k: done[k].time)
+            spent = {first: done[first].time - max(e.time for e in provisional),
+                     second: done[second].time - done[first].time}
             # the first take: the VLM updates hang until the deadline, the feedback is
             # not even tried (the deadline is shared and the breaker is open)
             assert DEADLINE_S - 0.2 <= spent[first] < DEADLINE_S + 1.5

@@ -18,15 +18,15 @@ from typing import Any
 
 import pytest
 from ollama_server import FakeOllama, feedback_answer
+from watched_task import TASK, captioned_task
 
 from dqaf_tui.events import Assessed, Event
 from dqaf_tui.session import ModelOptions, Session
-from dqaf_tui.simulate import EpisodeSpec, simulate, write_episode
+from dqaf_tui.simulate import EpisodeSpec, write_episode
 from dqaf_tui.watch.engine import Engine
 from dqaf_tui.watch.provisional import is_provisional
 
 VLM_S, FEEDBACK_S = 0.4, 1.5
-TASK = "pick can"
 KEY = f"{TASK}/episode_0001"
 NOW_T = re.compile(r"now \(t = ([0-9.]+) s\)")
 
@@ -72,10 +72,7 @@ class Events:
 
 @pytest.fixture(scope="module")
 def task_file(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    src = simulate(tmp_path_factory.mktemp("task") / TASK, n_good=0, n_bad=0, n_experts=1,
-                   seed=3, images=True, cameras=("color_0",), expert_images="reference")
-    assert src.task_file is not None
-    return src.task_file
+    return captioned_task(tmp_path_factory.mktemp("task"))
 
 
 def run_take(tmp_path: Path, task_file: Path, drop_at_end: bool, events: Events,
