@@ -16,6 +16,10 @@ Contract:
   becomes a lazy ``VideoFrames``. A missing video gives the warning "video <key> missing
   for episode <i>: telemetry only" and no frame source; an undecodable one a warning too.
 - Every failure to read an episode raises :class:`EpisodeReadError` naming the file.
+- ``read_soon`` (``LeRobotEpisode.load_soon``) reads in two steps for a batch: with a
+  pool of one thread, a v2.x episode's rows are read and its videos' first frames
+  decoded there (outside Python's lock) while the caller demuxes the videos and goes
+  on; the Episode, its warnings and its errors are those of ``load()``.
 - The ``data_path`` and ``video_path`` templates of ``meta/info.json`` are checked when
   the dataset is opened (``lerobot_meta.check_template``: the documented fields, small
   integer formats, paths inside the dataset folder); one the reader refuses makes the
