@@ -70,7 +70,7 @@ def program() -> NoReturn:
     except KeyboardInterrupt:
         print("dqaf-tui: interrupted", file=sys.stderr)
         status = 130
-    sys.exit(status)
+    runtime.exit_process(status)
 
 
 def main(argv: Sequence[str] | None = None, *, exiting: bool = False) -> int:
@@ -94,6 +94,8 @@ def _run(argv: Sequence[str] | None) -> int:
         args = parser.parse_args(argv)
         if not getattr(args, "freezes_heap", False):
             runtime.end_start_up()
+        if getattr(args, "exits_fast", False):
+            runtime.allow_fast_exit()
         return _command(parser, args)
 
 

@@ -26,15 +26,22 @@ garbage collector is left as it is).
   runs. ``analyze`` over 100 episodes: 99 young and 9 middle collections, 18 ms, down
   to 27 and 2, 5 ms (the few cycles made meanwhile stay, frozen: not measurable in the
   peak memory).
+- **Fast exit** (:func:`exit_process`): after a command that allows it (``analyze``)
+  the ``dqaf-tui`` program runs the exit handlers and ends without tearing the
+  interpreter down; freeing every module and object of a run takes 20-25 ms (100
+  episodes) and writes nothing.
 """
 
 from __future__ import annotations
 
+import atexit
 import gc
 import os
 import sys
+import threading
 from collections.abc import Iterator
 from contextlib import AbstractContextManager, contextmanager, nullcontext
+from typing import NoReturn
 
 #: The variables OpenBLAS, OpenMP and MKL read, once, when they are loaded.
 BLAS_ENV = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
@@ -45,6 +52,8 @@ UI_SWITCH_INTERVAL_S = 0.001
 _open_blocks = 0
 #: Whether :func:`start_up_pause` paused the collector and it is not on again yet.
 _paused = False
+#: Whether the command run may end the process at once (:func:`exit_process`).
+_fast_exit = False
 
 
 @contextmanager
@@ -162,3 +171,32 @@ def tui_runtime() -> Iterator[None]:
     heap the app freezes once the engine has started."""
     with switch_interval(UI_SWITCH_INTERVAL_S), frozen_heap():
         yield
+
+
+def allow_fast_exit() -> None:
+    """The command that runs writes nothing that the interpreter's teardown would
+    finish (its files closed, its threads joined): :func:`exit_process` may skip it."""
+    global _fast_exit
+    _fast_exit = True
+
+
+def exit_process(status: int) -> NoReturn:
+    """End the process (the ``dqaf-tui`` program) with ``status``. After a command that
+    :func:`allow_fast_exit` and with no other thread running: the standard streams
+    flushed, the exit handlers run (``atexit``: logging's, Ray's, ...), then
+    ``os._exit``, without the teardown (module docstring). Otherwise, or when a stream
+    cannot be flushed, ``sys.exit``: the interpreter's own exit, which reports it."""
+    if _fast_exit and threading.active_count() == 1:
+        try:
+            sys.stdout.flush()
+            sys.stderr.flush()
+        except (OSError, ValueError):
+            sys.exit(status)
+        atexit._run_exitfuncs()
+        try:
+            sys.stdout.flush()
+            sys.stderr.flush()
+        except (OSError, ValueError):
+            sys.exit(status)
+        os._exit(status)
+    sys.exit(status)

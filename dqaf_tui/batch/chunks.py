@@ -53,9 +53,9 @@ Reading = Callable[[], "Episode"] | Exception
 
 
 def start_chunk(handles: Sequence[Handle], ahead: Executor | None) -> list[Reading]:
-    """Start reading the chunk's LeRobot episodes before their turn: with ``ahead`` (a
-    pool of one thread) their rows are read and their videos' first frames decoded
-    there while this thread demuxes the videos and goes on
+    """Start reading the chunk's LeRobot episodes before their turn: their rows are
+    read and their videos demuxed now, and with ``ahead`` (a pool of one thread) the
+    videos' first frames are decoded there while this thread goes on
     (``EpisodeHandle.load_soon``). Any other handle, or without ``ahead``, is read at
     its turn. An error is kept for its turn, so that the results come in order."""
     from dqaf_tui.sources.detect import EpisodeHandle
@@ -116,11 +116,10 @@ def chunks(n: int, workers: int) -> list[tuple[int, int]]:
 
 def sequential(session: Session, handles: Sequence[Handle]) -> Iterator[Result]:
     """Every handle's result in this process, chunk by chunk. Where this process may
-    run on more than one CPU, the next chunk's LeRobot episodes start reading
-    (:func:`start_chunk`) before this one is assessed: their rows are read and their
-    videos' first frames decoded (pyarrow and FFmpeg, outside Python's lock) on a
-    thread of their own while this one assesses. The same results, in the same
-    order; the thread ends with the iterator."""
+    run on more than one CPU, the next chunk's LeRobot episodes are read
+    (:func:`start_chunk`) before this one is assessed, and their videos' first frames
+    decoded (FFmpeg, outside Python's lock) on a thread of their own while this one
+    is. The same results, in the same order; the thread ends with the iterator."""
     from concurrent.futures import ThreadPoolExecutor
 
     bounds = chunks(len(handles), 1)

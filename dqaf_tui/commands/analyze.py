@@ -63,8 +63,9 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
     add_episodes_option(p)
     add_executor_option(p)
     add_follow_links_option(p)
-    # freezes_heap: the collector stays paused from start-up to that freeze (cli, runtime)
-    p.set_defaults(run=run, freezes_heap=True)
+    # freezes_heap: the collector stays paused from start-up to that freeze; exits_fast:
+    # its files are closed and its threads joined when it returns (cli, runtime)
+    p.set_defaults(run=run, freezes_heap=True, exits_fast=True)
 
 
 def _jobs(text: str) -> int:

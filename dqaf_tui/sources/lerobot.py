@@ -17,9 +17,9 @@ Contract:
   for episode <i>: telemetry only" and no frame source; an undecodable one a warning too.
 - Every failure to read an episode raises :class:`EpisodeReadError` naming the file.
 - ``read_soon`` (``LeRobotEpisode.load_soon``) reads in two steps for a batch: with a
-  pool of one thread, a v2.x episode's rows are read and its videos' first frames
-  decoded there (outside Python's lock) while the caller demuxes the videos and goes
-  on; the Episode, its warnings and its errors are those of ``load()``.
+  pool of one thread, the videos' first frames are decoded there (FFmpeg, outside
+  Python's lock) while the caller goes on; the Episode, its warnings and its errors
+  are those of ``load()``.
 - The ``data_path`` and ``video_path`` templates of ``meta/info.json`` are checked when
   the dataset is opened (``lerobot_meta.check_template``: the documented fields, small
   integer formats, paths inside the dataset folder); one the reader refuses makes the
@@ -154,17 +154,6 @@ class LeRobotDataset:
             self._table_cache = (path, table)
         return table
 
-    def _file_rows_soon(self, meta: EpisodeMeta, checks: Executor) -> Callable[[], Any]:
-        """:meth:`_file_rows` as a callable: a v2.x episode's own file is read on
-        ``checks`` (pyarrow reads outside Python's lock), the callable waits for it; a
-        v3.0 file, shared by several episodes and kept for the next, is read now."""
-        path = meta.data_file
-        if self.is_v3 or not path.is_file():
-            table = self._file_rows(meta)
-            return lambda: table
-        pending = checks.submit(read_columns, path, _COLUMNS)
-        return pending.result
-
     def read(self, meta: EpisodeMeta) -> Episode:
         """Read one episode (see the module docstring)."""
         return self.read_soon(meta)()
@@ -173,12 +162,12 @@ class LeRobotDataset:
                   ) -> Callable[[], Episode]:
         """:meth:`read` in two steps: what is read now, and a callable that gives the
         Episode. Without ``checks`` everything is read now, in :meth:`read`'s order.
-        With ``checks`` (a pool of one thread), the work done outside Python's lock goes
-        there: a v2.x episode's rows are read and each video's first frame decoded
-        (``video.check_decodes``) meanwhile, the videos are demuxed now, and the
-        callable waits for them. Either way the same Episode, its warnings in the same
-        order, and the same errors (an :class:`EpisodeReadError`, raised here or by the
-        callable)."""
+        With ``checks`` (a pool of one thread), the rows are read and the videos
+        demuxed now, each video's first frame is decoded there meanwhile
+        (``video.check_decodes``: FFmpeg, outside Python's lock), and the callable
+        waits for it. Either way the same Episode, its warnings in the same order, and
+        the same errors (an :class:`EpisodeReadError`, raised here or by the callable).
+        """
         if checks is None:
             episode = self._guarded(meta, lambda: self._episode(
                 meta, self._file_rows(meta),
@@ -187,9 +176,9 @@ class LeRobotDataset:
         ahead = checks
 
         def start() -> Callable[[], Episode]:
-            rows = self._file_rows_soon(meta, ahead)
+            rows = self._file_rows(meta)
             videos = [self._video(meta, key, ahead) for key in self.video_keys]
-            return lambda: self._episode(meta, rows(), lambda: videos)
+            return lambda: self._episode(meta, rows, lambda: videos)
 
         finish = self._guarded(meta, start)
         return lambda: self._guarded(meta, finish)

@@ -96,7 +96,7 @@ def test_reading_ahead_gives_the_episodes_of_reading_one_at_a_time(tmp_path: Pat
                         ".parquet") + ": data file of episode 7 is missing")
 
 
-def test_rows_and_first_frames_are_read_on_the_pool_and_the_caller_waits(
+def test_first_frames_are_decoded_on_the_pool_and_the_caller_waits(
         tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     root = _dataset(tmp_path)
     where: list[tuple[str, str]] = []
@@ -115,12 +115,12 @@ def test_rows_and_first_frames_are_read_on_the_pool_and_the_caller_waits(
     ds = LeRobotDataset(root)
     with ThreadPoolExecutor(1, thread_name_prefix="checks") as pool:
         ep = ds.episode(0).load_soon(pool)()
-    assert [w for w, _ in where] == ["read", "decode"]
-    assert all(n.startswith("checks") for _, n in where)
+    here = threading.current_thread().name
+    assert where[0] == ("read", here) and where[1][0] == "decode"
+    assert where[1][1].startswith("checks")
     assert ep.frames["cam_high"].read(3) is not None
     where.clear()
     ds.episode(2).load()
-    here = threading.current_thread().name
     assert where == [("read", here), ("decode", here)]
 
 
