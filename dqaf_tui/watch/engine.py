@@ -44,7 +44,6 @@ server, and closed again) is re-read every tick: a change is a ``BackendsChanged
 
 from __future__ import annotations
 
-import dataclasses
 import logging
 import sqlite3
 import threading
@@ -68,10 +67,11 @@ from dqaf_tui.fingerprint import fingerprint
 from dqaf_tui.session import Session, describe_backends
 from dqaf_tui.sources.recorder_activity import last_change_wall
 from dqaf_tui.store import Store, episode_key
+from dqaf_tui.watch.backlog_passes import BacklogPasses
 from dqaf_tui.watch.discovery import episode_dir_of, scan
 from dqaf_tui.watch.live import LiveAssessment
 from dqaf_tui.watch.observer import start_observer
-from dqaf_tui.watch.provisional import is_provisional, pending_stages, provisional_note
+from dqaf_tui.watch.provisional import is_provisional
 from dqaf_tui.watch.store_writes import StoreWrites
 from dqaf_tui.watch.tracker import Tracker
 from dqaf_tui.watch.work_queue import Job, WorkQueue
@@ -114,9 +114,7 @@ class Engine:
         self._known: set[str] = set()
         self._busy: set[str] = set()   # queued or being analyzed
         self._recorded_here: set[str] = set()  # seen recording by this run
-        # backlog takes assessed provisionally, waiting for their model pass:
-        # key -> (the episode read, its folder, its content fingerprint)
-        self._deferred: dict[str, tuple[Episode, Path, str]] = {}
+        self.backlog = BacklogPasses(session)  # with model stages: two passes each
         self._announced: set[str] = set()  # trackers whose first state was emitted
         self._dirty: set[Path] = set()
         self._dirty_lock = threading.Lock()
@@ -418,7 +416,7 @@ class Engine:
         try:
             self._analyze(key, job)
         except Exception as e:  # one bad episode never stops the others
-            self._deferred.pop(key, None)
+            self.backlog.waiting.pop(key, None)
             if self._stop.is_set():
                 return  # stopping: the store may be closed; resumed at the next start
             reason = str(e) if isinstance(e, DqafError) else f"{type(e).__name__}: {e}"
@@ -430,7 +428,7 @@ class Engine:
             self.emit(StateChanged(key, state=EpisodeState.FAILED, reason=reason))
             self._failure(key, reason)
         finally:
-            if key not in self._deferred:  # else its model pass is queued: still busy
+            if key not in self.backlog.waiting:  # else its model pass is queued: busy
                 self._busy.discard(key)
             if job is Job.LIVE:
                 self._jobs.wake()  # the backlog's model pass may go on
@@ -462,12 +460,13 @@ class Engine:
                             f"{CLAIM_WAIT_S:g} s")
         with claim:
             latest = self.store.latest_assessment(key)
-            path = self._deferred[key][1] if job is Job.MODELS else self.trackers[key].path
+            path = self.backlog.waiting[key].path if job is Job.MODELS \
+                else self.trackers[key].path
             if latest is not None and not is_provisional(latest.report) \
                     and not self.store.needs_analysis(key, fingerprint(path)):
                 self.trackers.pop(key, None)
                 self.lives.pop(key, None)
-                self._deferred.pop(key, None)
+                self.backlog.waiting.pop(key, None)
                 self.writes.best_effort(f"state of {key}",
                                   lambda: self.store.set_state(key, EpisodeState.ASSESSED))
                 latency = max(0.0, time.time() - last_change_wall(path))
@@ -502,43 +501,20 @@ class Engine:
                 self._store(key, tr.path, ep, task, fp, a, True)
 
             report = live.finish(ep, provisional=shown)
-        elif job is Job.BACKLOG and self._backlog_first(key, tr.path, ep, task, source, fp):
-            return  # its model pass is queued
+        elif job is Job.BACKLOG and (guess := self.backlog.first(ep, task, source)) \
+                and self._store(key, tr.path, ep, task, fp, guess, True):
+            self.backlog.wait(key, ep, tr.path, fp)
+            self._jobs.put(key, Job.MODELS)
+            return
         else:
             report = assess(ep, task, self.session.backends_for(task), self.session.context(source))
         self._store_final(key, tr.path, ep, task, fp, report)
 
-    def _backlog_first(self, key: str, path: Path, ep: Episode, task: Task, source: str,
-                       fp: str) -> bool:
-        """With model stages, store a backlog take's embedded assessment (provisional)
-        and queue its model pass; False (nothing done) without model stages or when the
-        provisional one could not be stored."""
-        from dqaf_tui.analysis.pipeline import assess
-
-        vlm, feedback = pending_stages(self.session.backends_for(task))
-        if not (vlm or feedback):
-            return False
-        embedded = self.session.embedded_backends_for(task)
-        guess = assess(ep, task, dataclasses.replace(embedded, notes=[
-            *embedded.notes, provisional_note(vlm, feedback, queued=True)]),
-            self.session.context(source))
-        if not self._store(key, path, ep, task, fp, guess, True):
-            return False
-        self._deferred[key] = (ep, path, fp)
-        self._jobs.put(key, Job.MODELS)
-        return True
-
     def _models_pass(self, key: str) -> None:
-        """The model assessment of a backlog take assessed provisionally: unless its
-        recording changed since (the next scan finds it again)."""
-        from dqaf_tui.analysis.pipeline import assess
-
-        ep, path, fp = self._deferred.pop(key)
-        if fingerprint(path) != fp:
-            return
-        task, source = self.session.task_for(path)
-        report = assess(ep, task, self.session.backends_for(task), self.session.context(source))
-        self._store_final(key, path, ep, task, fp, report)
+        got = self.backlog.models(key)
+        if got is not None:
+            w, task, report = got
+            self._store_final(key, w.path, w.episode, task, w.fingerprint, report)
 
     def _store_final(self, key: str, path: Path, ep: Episode, task: Task, fp: str,
                      report: Assessment) -> None:
