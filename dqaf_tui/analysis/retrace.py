@@ -260,7 +260,8 @@ def _candidates(wb: _WayBack, cfg: RetraceConfig) -> tuple[np.ndarray, np.ndarra
     """Indices ``(turn, length)`` of the way backs that pass stage 1's rules and are a
     local minimum of ``rho`` over the neighbouring turn rows (same length)."""
     rho = wb.rho
-    padded = np.pad(rho, ((1, 1), (0, 0)), constant_values=np.inf)
+    padded = np.full((len(rho) + 2, rho.shape[1]), np.inf, dtype=rho.dtype)  # inf around
+    padded[1:-1] = rho
     local = (rho <= padded[:-2]) & (rho <= padded[2:])
     ok = local & (wb.reach >= cfg.min_distance) & (rho <= cfg.max_cost) \
         & (wb.winding <= cfg.max_winding)

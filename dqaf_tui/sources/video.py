@@ -194,15 +194,16 @@ def demux_video(path: Path, camera: str, from_timestamp: float = 0.0,
         keys: list[int] = []
         try:
             for packet in container.demux(stream):
-                if packet.pts is None or packet.size == 0:
+                t = packet.pts  # an int, or None
+                if t is None or packet.size == 0:
                     continue
-                s = packet.pts * tb
+                s = t * tb
                 if hi is not None and s >= hi + 2.0:  # past the span (reordering margin)
                     break
                 if packet.is_keyframe:
-                    keys.append(int(packet.pts))
+                    keys.append(t)
                 if s >= lo and (hi is None or s < hi):
-                    pts.append(int(packet.pts))
+                    pts.append(t)
         except Exception as e:
             if not pts:
                 raise VideoProbeError(f"cannot be demuxed ({e})") from None

@@ -35,7 +35,7 @@ from functools import lru_cache
 from types import MappingProxyType
 
 import numpy as np
-from numpy.lib.stride_tricks import sliding_window_view
+from numpy.lib.stride_tricks import as_strided
 
 from dqaf_tui.analysis.metrics.inputs import MetricInput, MetricTexts, StepEvidence
 
@@ -79,10 +79,19 @@ def savgol(x: np.ndarray, window: int, order: int, deriv: int, dt: float) -> np.
     centre, head, tail = savgol_matrices(window, order, deriv)
     n, h = x.shape[0], window // 2
     out = np.empty_like(x, dtype=np.float64)
-    out[h:n - h] = sliding_window_view(x, window, axis=0) @ centre
+    out[h:n - h] = _windows(x, window) @ centre
     out[:h] = head @ x[:window]
     out[n - h:] = tail @ x[n - window:]
     return out / dt**deriv
+
+
+def _windows(x: np.ndarray, window: int) -> np.ndarray:
+    """``sliding_window_view(x, window, axis=0)``: the same read-only view (N - window +
+    1, A, window), the same strides, made without that function's checks (a fifth of
+    ``savgol``'s time on 15 s episodes)."""
+    s0 = x.strides[0]
+    return as_strided(x, shape=(x.shape[0] - window + 1, *x.shape[1:], window),
+                      strides=(s0, *x.strides[1:], s0), writeable=False)
 
 
 @lru_cache(maxsize=64)
