@@ -195,8 +195,9 @@ class Engine:
 
         Called from other threads: the trackers are copied in one step (the loop adds
         to them meanwhile). A complete or aborted tracker stays in ``trackers`` until
-        the worker takes it, and its key is in ``_busy`` from before it is queued until
-        its analysis ends, so no hand-over between the two looks idle."""
+        a worker takes it, and its key is in ``_busy`` from before it is queued until
+        its analysis ends (for a backlog take with model stages, its model pass), so no
+        hand-over looks idle."""
         trackers = list(self.trackers.values())
         if self._busy or not self._jobs.empty() \
                 or not all(t.state == EpisodeState.FAILED for t in trackers):
