@@ -29,7 +29,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Protocol, runtime_checkable
+from typing import Protocol, TypeGuard, runtime_checkable
 
 from dqaf_tui.episode import Episode
 from dqaf_tui.report import Assessment, FeedbackItem, SemanticUpdate
@@ -143,15 +143,22 @@ class Attributed(Protocol):
         ...
 
 
+def is_attributed(backend: object) -> TypeGuard[Attributed]:
+    """``isinstance(backend, Attributed)``: the same member test, without the runtime
+    protocol machinery of ``typing`` (14 us a call in Python 3.11; the pipeline asks
+    four times an episode)."""
+    return hasattr(backend, "log") and hasattr(backend, "name_for")
+
+
 def log_of(backend: object) -> NotesLog | None:
     """``backend``'s notes log, when it keeps one (:class:`Attributed`)."""
-    return backend.log if isinstance(backend, Attributed) else None
+    return backend.log if is_attributed(backend) else None
 
 
 def served_by(backend: object, key: object, default: str) -> str:
     """What actually served ``key`` (an episode, or its id): an :class:`Attributed`
     backend (a fallback wrapper) knows; any other is ``default``."""
-    return str(backend.name_for(key)) if isinstance(backend, Attributed) else default
+    return str(backend.name_for(key)) if is_attributed(backend) else default
 
 
 @runtime_checkable
