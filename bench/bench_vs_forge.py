@@ -224,10 +224,10 @@ def main(argv: list[str] | None = None) -> int:
               f"{cpu[name]:6.2f} s CPU")
     f = med["forge quality"]
     one, many = med["dqaf-tui --jobs 1"], med["dqaf-tui (default jobs)"]
-    print(f"ratio Forge / dqaf-tui (wall): {f / one:.1f}x in one process (target >= 5x), "
-          f"{f / many:.1f}x with the default worker processes")
+    print(f"ratio Forge / dqaf-tui (wall): {f / one:.2f}x in one process (target >= 5x), "
+          f"{f / many:.2f}x with the default worker processes")
     print(f"ratio Forge / dqaf-tui (CPU, one process): "
-          f"{cpu['forge quality'] / cpu['dqaf-tui --jobs 1']:.1f}x")
+          f"{cpu['forge quality'] / cpu['dqaf-tui --jobs 1']:.2f}x")
     if a.against:
         old = f"dqaf-tui@{a.against} --jobs 1"
         print(f"before ({a.against}): {f / med[old]:.1f}x (wall), "
