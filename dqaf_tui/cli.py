@@ -64,7 +64,9 @@ def commands_needed(argv: Sequence[str]) -> list[str] | None:
 def program() -> NoReturn:
     """The ``dqaf-tui`` program (its console script, ``python -m dqaf_tui``): this
     process's command line, then the process exits with its status. An interrupt
-    before the command runs (while its modules load) exits as one during it does."""
+    before the command runs (while its modules load) exits as one during it does, even
+    one that Python could only print (``runtime.remember_interrupts``)."""
+    runtime.remember_interrupts()
     try:
         status = main(exiting=True)
     except KeyboardInterrupt:
@@ -105,6 +107,7 @@ def _command(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
         parser.print_help(sys.stderr)
         return 2
     try:
+        runtime.check_interrupt()
         return int(args.run(args) or 0)
     except UsageError as e:
         print(f"dqaf-tui: error: {e}", file=sys.stderr)

@@ -37,6 +37,7 @@ from __future__ import annotations
 import atexit
 import gc
 import os
+import signal
 import sys
 import threading
 from collections.abc import Iterator
@@ -54,6 +55,8 @@ _open_blocks = 0
 _paused = False
 #: Whether the command run may end the process at once (:func:`exit_process`).
 _fast_exit = False
+#: Whether SIGINT came since :func:`remember_interrupts` (:func:`interrupted`).
+_interrupted = False
 
 
 @contextmanager
@@ -200,3 +203,41 @@ def exit_process(status: int) -> NoReturn:
             sys.exit(status)
         os._exit(status)
     sys.exit(status)
+
+
+def _on_interrupt(signum: int, frame: object) -> None:
+    global _interrupted
+    _interrupted = True
+    raise KeyboardInterrupt
+
+
+def _on_unraisable(u: sys.UnraisableHookArgs) -> None:
+    global _interrupted
+    if u.exc_type is KeyboardInterrupt:
+        _interrupted = True  # said by the program's one line, not as a traceback
+        return
+    sys.__unraisablehook__(u)
+
+
+def remember_interrupts() -> None:
+    """SIGINT raises ``KeyboardInterrupt`` as Python's own handler does, and is
+    remembered (:func:`interrupted`). An interrupt that lands where Python can only
+    report it ("Exception ignored in" and a traceback: a weakref callback of the
+    import system, while a command's modules load) is then neither printed nor lost:
+    the command asks :func:`check_interrupt` before it settles in. Other unraisable
+    exceptions are reported as before. For the ``dqaf-tui`` program only
+    (``cli.program``): it changes the process's handlers."""
+    signal.signal(signal.SIGINT, _on_interrupt)
+    sys.unraisablehook = _on_unraisable
+
+
+def interrupted() -> bool:
+    """Whether SIGINT came since :func:`remember_interrupts` (never without it)."""
+    return _interrupted
+
+
+def check_interrupt() -> None:
+    """Raise ``KeyboardInterrupt`` when an interrupt came and was swallowed
+    (:func:`remember_interrupts`): the program ends as an interrupted one does."""
+    if _interrupted:
+        raise KeyboardInterrupt

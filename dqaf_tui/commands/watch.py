@@ -25,6 +25,7 @@ from typing import TYPE_CHECKING
 
 import orjson
 
+from dqaf_tui import runtime
 from dqaf_tui.commands.common import add_assessing_options, session_from_args
 from dqaf_tui.commands.state_log import logged
 from dqaf_tui.errors import UsageError
@@ -63,6 +64,7 @@ def run(args: argparse.Namespace) -> int:
         return run_headless(args, session)
     from dqaf_tui.app import run_app
 
+    runtime.check_interrupt()  # one that came while the app's modules loaded
     return run_app(args.dir, session, operator=args.operator, state_dir=args.state_dir,
                    auto_open=not args.no_auto_open)
 
@@ -84,6 +86,8 @@ def run_headless(args: argparse.Namespace, session: Session) -> int:
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
+    if runtime.interrupted():  # came while starting, swallowed where Python only printed it
+        stop.set()
     engine.start()
     idle_since: float | None = None
     try:

@@ -189,3 +189,50 @@ def test_analyze_in_process_leaves_the_interpreter_as_it_was(
     assert gc.get_freeze_count() == 0
     assert sys.getswitchinterval() == interval
     assert not any(var in os.environ for var in BLAS_ENV)
+
+
+SWALLOWED = """
+import os, signal, sys, weakref
+from dqaf_tui import runtime
+runtime.remember_interrupts()
+
+class Module:
+    pass
+
+def dropped(_):  # as the import system's lock callbacks: Python can only report it
+    os.kill(os.getpid(), signal.SIGINT)
+    for _ in range(3):
+        pass
+
+m = Module()
+ref = weakref.ref(m, dropped)
+del m
+print("went on", flush=True)
+try:
+    runtime.check_interrupt()
+except KeyboardInterrupt:
+    sys.exit(130)
+"""
+
+
+def test_an_interrupt_python_could_only_report_is_neither_printed_nor_lost() -> None:
+    """SIGINT raised inside a weakref callback (where an interrupt at start-up lands
+    while modules load) is an unraisable exception: without ``remember_interrupts``
+    Python prints its traceback and goes on as if nothing happened."""
+    proc = subprocess.run([sys.executable, "-c", SWALLOWED], capture_output=True,
+                          text=True, timeout=60)
+    assert proc.stdout == "went on\n"
+    assert "Traceback" not in proc.stderr and "Exception ignored" not in proc.stderr
+    assert proc.returncode == 130
+    plain = subprocess.run([sys.executable, "-c", SWALLOWED.replace(
+        "runtime.remember_interrupts()", "")], capture_output=True, text=True, timeout=60)
+    assert "Exception ignored" in plain.stderr and plain.returncode == 0  # lost
+
+
+def test_other_unraisable_exceptions_are_still_reported() -> None:
+    code = ("import weakref\nfrom dqaf_tui import runtime\nruntime.remember_interrupts()\n"
+            "class M: pass\nm = M()\ndef cb(_): raise ValueError('in a callback')\n"
+            "r = weakref.ref(m, cb)\ndel m\n")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          timeout=60)
+    assert "ValueError: in a callback" in proc.stderr and proc.returncode == 0
