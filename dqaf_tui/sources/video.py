@@ -12,7 +12,10 @@ way. A decoder with FFmpeg's frame threads (H.264, HEVC) keeps them: they defer 
 broken frame's error to the next call, which the message names, so one thread would
 change what a broken video's warning says.
 
-The packets of an AV1 stream in an MP4 file are listed without FFmpeg's AV1 parser
+An AV1 track of an MP4 file is listed from the file's index when FFmpeg takes its times
+from that index unchanged (``mp4_index``: no packet read, 3.2 -> 0.5 ms for a real 13 s
+video); when it does not (a cut file, an edit list, composition offsets), its packets
+are listed without FFmpeg's AV1 parser
 (``fflags=+noparse``): the parser copies every packet to read its frame header, which
 is a third of the probe's demuxing, and changes no time, size or count there (the MP4
 index gives them); the keyframe flags are then the file's sync samples, the ones
@@ -38,6 +41,7 @@ from typing import Any
 import numpy as np
 
 from dqaf_tui.sources.frames import downscale
+from dqaf_tui.sources.mp4_index import read_av1_index, span
 
 #: A seek costs about as much as decoding this many frames (decoder flush and restart).
 _SEEK_COST = 4
@@ -168,7 +172,17 @@ def demux_video(path: Path, camera: str, from_timestamp: float = 0.0,
     """The frames of ``path`` in the span, found by demuxing its packets (the first
     part of :func:`probe_video`); nothing decoded yet, the file closed. Raises
     :class:`VideoProbeError` when the file cannot be opened, holds no video stream or
-    no frame in the span."""
+    no frame in the span. An AV1 track of an MP4 file is listed from the file's index
+    when its times are the index's (``mp4_index``), else by FFmpeg's demuxer."""
+    index = read_av1_index(path) if fps else None
+    if index is not None:
+        half = 0.5 / float(fps or 0.0)
+        hi = None if to_timestamp is None else to_timestamp - half
+        listed, keyframes = span(index, from_timestamp - half, hi, from_timestamp)
+        if not len(listed):
+            raise VideoProbeError("opened but holds no frames in the episode's span")
+        return VideoFrames(camera, path, listed, 1.0 / index.time_scale, from_timestamp,
+                           keyframes)
     import av
 
     container = _av1_in_mp4(path)
