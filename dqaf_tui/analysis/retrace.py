@@ -99,6 +99,7 @@ episodes (``g1_inspire_pick_bottle``, arm command), clean and with retraces inje
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
@@ -205,6 +206,50 @@ class _WayBack:
     winding: np.ndarray
 
 
+@dataclass(frozen=True)
+class _Layout:
+    """What stage 1 gathers, the same for every trajectory of one configuration: per
+    (speed, row) pair ``p`` (``R`` in all) the weights ``w``, ``v = 1 - w`` and ``wv = w
+    v`` (float32), the flat offsets from a turn row of its two terms ``cols`` (2, R: the
+    numerator's ``b[k + o, o - c]``, the denominator's ``b[k, -c]``) and of the term
+    between the past rows ``seg`` (R,); the cumulative-sum columns ``starts`` (S, 1)
+    and ``ends`` (S, L) that sum each speed's first ``cnt`` pairs; ``reach_s`` (S, L)
+    the rows ``L / r`` the way back takes."""
+
+    w: np.ndarray
+    v: np.ndarray
+    wv: np.ndarray
+    cols: np.ndarray
+    seg: np.ndarray
+    starts: np.ndarray
+    ends: np.ndarray
+    reach_s: np.ndarray
+    span: int
+
+
+@lru_cache(maxsize=8)
+def _layout(speeds: tuple[float, ...], lens: tuple[int, ...], step: int, width: int,
+            pad: int) -> _Layout:
+    sp, ln = np.asarray(speeds), np.asarray(lens)
+    l_max = int(ln[-1])
+    counts = [int(l_max / (r * step) + 1e-9) for r in sp]
+    rr = np.repeat(sp, counts)
+    oo = np.concatenate([np.arange(1, n + 1) * step for n in counts])
+    starts = np.concatenate([[0], np.cumsum(counts)])[:-1, None]
+    c = np.floor(-rr * oo + 1e-9).astype(np.int64)
+    w64 = -rr * oo - c
+    fut = (pad + oo) * width + (oo - c)         # b[k + o, o - c]: future row to past row
+    turn = pad * width - c                      # b[k, -c]: turn row to past row
+    seg = (pad + c + 1) * width + 1             # b[k + c + 1, 1]: between the past rows
+    w, v = w64.astype(np.float32), (1.0 - w64).astype(np.float32)
+    cnt = np.floor(ln[None, :] / (sp[:, None] * step) + 1e-9).astype(np.int64)
+    out = _Layout(w, v, w * v, np.stack([fut, turn]), seg, starts, starts + cnt,
+                  ln[None, :] / sp[:, None], int(fut.max()) + 1)
+    for a in (out.w, out.v, out.wv, out.cols, out.seg, out.starts, out.ends, out.reach_s):
+        a.setflags(write=False)
+    return out
+
+
 def _way_back(bp: np.ndarray, pad: int, n_rows: int, lens: np.ndarray,
               speeds: np.ndarray, step: int) -> _WayBack:
     """Stage 1 for every integer turn row at once (module docstring).
@@ -213,38 +258,26 @@ def _way_back(bp: np.ndarray, pad: int, n_rows: int, lens: np.ndarray,
     integer turn row ``k`` the rows compared, ``k + o`` and ``k + c`` with ``c =
     floor(-r o)``, lie at offsets from ``k`` that do not depend on ``k``: each gather is
     one column selection of a sliding view of the flattened band, ``view[k, off] =
-    flat[k W + off]``, every (speed, row) pair a column.
+    flat[k W + off]``, every (speed, row) pair a column (:class:`_Layout`); the
+    numerator's and the denominator's terms are gathered and summed together.
     """
     width = bp.shape[1]
     l_max = int(lens[-1])
+    lay = _layout(tuple(speeds.tolist()), tuple(lens.tolist()), step, width, pad)
     ks = np.arange(int(lens[0]), n_rows - 1)
-    counts = [int(l_max / (r * step) + 1e-9) for r in speeds]
-    rr = np.repeat(speeds, counts)
-    oo = np.concatenate([np.arange(1, n + 1) * step for n in counts])
-    starts = np.concatenate([[0], np.cumsum(counts)])[:-1, None]
-    c = np.floor(-rr * oo + 1e-9).astype(np.int64)
-    w64 = -rr * oo - c
-    fut = (pad + oo) * width + (oo - c)         # b[k + o, o - c]: future row to past row
-    turn = pad * width - c                      # b[k, -c]: turn row to past row
-    seg = (pad + c + 1) * width + 1             # b[k + c + 1, 1]: between the past rows
     flat = bp.astype(np.float32).ravel()
-    view = sliding_window_view(flat, int(fut.max()) + 1)[::width][ks[0]:ks[-1] + 1]
-    w, v = w64.astype(np.float32), (1.0 - w64).astype(np.float32)
-    between = (w * v) * view[:, seg]
-    cnt = np.floor(lens[None, :] / (speeds[:, None] * step) + 1e-9).astype(np.int64)
-    sums = []
-    for col in (fut, turn):                     # numerator, denominator
-        e2 = v * view[:, col]
-        e2 += w * view[:, col - 1]
-        e2 -= between
-        acc = np.zeros((len(ks), len(rr) + 1), dtype=np.float32)
-        np.cumsum(np.maximum(e2, 0.0, out=e2), axis=1, out=acc[:, 1:])
-        sums.append(acc[:, starts + cnt] - acc[:, starts])                      # (T, R, L)
+    view = sliding_window_view(flat, lay.span)[::width][ks[0]:ks[-1] + 1]
+    between = lay.wv * view[:, lay.seg]
+    e2 = lay.v * view[:, lay.cols]                                              # (T, 2, R)
+    e2 += lay.w * view[:, lay.cols - 1]
+    e2 -= between[:, None, :]
+    acc = np.zeros((len(ks), 2, e2.shape[2] + 1), dtype=np.float32)
+    np.cumsum(np.maximum(e2, 0.0, out=e2), axis=2, out=acc[:, :, 1:])
+    sums = acc[:, :, lay.ends] - acc[:, :, lay.starts]                       # (T, 2, S, L)
+    kk = ks[:, None, None]
+    fits = (kk >= lens[None, None, :]) & (kk + lay.reach_s <= n_rows - 1)
     with np.errstate(divide="ignore", invalid="ignore"):
-        rho2 = np.where(sums[1] > 0.0, sums[0] / sums[1], np.inf)
-    fits = (ks[:, None, None] >= lens[None, None, :]) & \
-        (ks[:, None, None] + lens[None, None, :] / speeds[None, :, None] <= n_rows - 1)
-    rho2 = np.where(fits, rho2, np.inf)
+        rho2 = np.where(fits & (sums[:, 1] > 0.0), sums[:, 0] / sums[:, 1], np.inf)
     best = np.argmin(rho2, axis=1)                                               # (T, L)
     rho = np.sqrt(np.take_along_axis(rho2, best[:, None], axis=1)[:, 0])
     back = bp[pad + ks[0]:pad + ks[-1] + 1, :l_max + 1]                         # b[k, j]
