@@ -206,7 +206,7 @@ class DqafApp(App[int]):
         """An engine notice, unless the same one is still on screen (an error of the
         whole engine, e.g. a bad task file beside the recordings, comes once per
         episode)."""
-        timeout = 15 if severity == "error" else 5
+        timeout = 8 if severity == "information" else 15
         now = time.monotonic()
         if self._notices.get((title, text), 0.0) > now:
             return

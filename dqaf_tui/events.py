@@ -95,6 +95,18 @@ class EngineError(Event):
 
 
 @dataclass(frozen=True)
+class Notice(Event):
+    """Something to tell the operator that is neither an error nor about one episode
+    (``episode`` is None): e.g. that the start-up scan found nothing to watch, and why."""
+
+    kind: ClassVar[str] = "notice"
+    message: str
+    severity: str = "information"
+    """``information`` or ``warning`` (there is something here the operator may have
+    meant to watch)."""
+
+
+@dataclass(frozen=True)
 class BackendsChanged(Event):
     """Which backends are in use, in words for a status bar (episode is None)."""
 

@@ -103,3 +103,55 @@ def episode_dir_of(root: Path, changed: Path) -> Path | None:
         if p == root or p == p.parent:
             return None
         p = p.parent
+
+
+#: How far :func:`nothing_to_watch` looks for what ``watch`` does not follow.
+_LOOK_DEPTH, _LOOK_ENTRIES = 4, 20_000
+
+
+def nothing_to_watch(root: Path) -> tuple[str, bool]:
+    """What to tell the operator when the start-up scan found no episode folder, and
+    whether ``root`` holds recordings ``watch`` does not follow.
+
+    No recordings yet, and where ``root`` holds recordings of another kind (a LeRobot
+    dataset root, ``meta/info.json``; ``.mcap`` files: within ``_LOOK_DEPTH`` levels,
+    hidden folders skipped, links not followed, at most ``_LOOK_ENTRIES`` entries
+    looked at), that ``watch`` follows the recorder's episode folders only and which
+    command assesses those."""
+    datasets: list[str] = []
+    mcaps = 0
+    seen = 0
+    base = len(root.parts)
+    for dirpath, dirnames, filenames in os.walk(root, followlinks=False):
+        d = Path(dirpath)
+        seen += len(dirnames) + len(filenames)
+        if "meta" in dirnames and os.path.isfile(d / "meta" / "info.json"):
+            datasets.append(d.relative_to(root).as_posix() if d != root else ".")
+            dirnames[:] = []
+            continue
+        mcaps += sum(1 for f in filenames if f.endswith(".mcap"))
+        if len(d.parts) - base >= _LOOK_DEPTH or seen > _LOOK_ENTRIES:
+            dirnames[:] = []
+        else:
+            dirnames[:] = sorted(n for n in dirnames if not n.startswith("."))
+    where = os.fsencode(root).decode("utf-8", "backslashreplace")
+    if not datasets and not mcaps:
+        return (f"no recordings in {where} yet: each take appears here as it is "
+                "recorded (an episode folder with data.json, at any depth)"), False
+
+    def follows(what: str) -> str:
+        return ("watch follows takes as they are recorded (episode folders with "
+                f"data.json); assess {what} with `dqaf-tui analyze {where}`")
+
+    if datasets == ["."]:
+        return f"{where} is a LeRobot dataset, not a recorder's folder: {follows('it')}", True
+    held = []
+    if datasets:
+        names = ", ".join(datasets[:3]) + (", ..." if len(datasets) > 3 else "")
+        held.append(f"{len(datasets)} LeRobot dataset{'s' if len(datasets) > 1 else ''} "
+                    f"({names})")
+    if mcaps:
+        held.append(f"{mcaps} MCAP file{'s' if mcaps > 1 else ''}")
+    return (f"{where} holds no recorder episode folders but {' and '.join(held)}: "
+            + follows("them")), True
+

@@ -61,6 +61,7 @@ from dqaf_tui.events import (
     Discovered,
     EngineError,
     Event,
+    Notice,
     StateChanged,
 )
 from dqaf_tui.fingerprint import fingerprint
@@ -68,7 +69,7 @@ from dqaf_tui.session import Session, describe_backends
 from dqaf_tui.sources.recorder_activity import last_change_wall
 from dqaf_tui.store import Store, episode_key
 from dqaf_tui.watch.backlog_passes import BacklogPasses
-from dqaf_tui.watch.discovery import episode_dir_of, scan
+from dqaf_tui.watch.discovery import episode_dir_of, nothing_to_watch, scan
 from dqaf_tui.watch.live import LiveAssessment
 from dqaf_tui.watch.observer import start_observer
 from dqaf_tui.watch.provisional import is_provisional
@@ -153,7 +154,12 @@ class Engine:
         self._warn_remote()
         self._observer, self.observer_kind = start_observer(self.root, self._mark_dirty,
                                                             self.use_polling)
-        self.rescan()
+        if not self.rescan():  # nothing yet: say so, and name the backends already
+            self._describe_backends(self.root)
+            message, elsewhere = nothing_to_watch(self.root)
+            logger.info("%s", message)
+            self.emit(Notice(None, message=message,
+                             severity="warning" if elsewhere else "information"))
         for target, name in ((self._loop, "dqaf-loop"), (self._work_live, "dqaf-worker"),
                              (self._work_backlog, "dqaf-backlog")):
             t = threading.Thread(target=target, name=name, daemon=True)
@@ -212,10 +218,14 @@ class Engine:
             self._dirty.add(path)
         self._wake.set()
 
-    def rescan(self) -> None:
-        """Find every episode folder; track the new ones, skip unchanged assessed ones."""
+    def rescan(self) -> int:
+        """Find every episode folder; track the new ones, skip unchanged assessed ones.
+        Returns how many episode folders there are."""
+        found = 0
         for d in scan(self.root, on_skip=self._skipped):
             self._consider(d)
+            found += 1
+        return found
 
     def _skipped(self, msg: str) -> None:
         """A folder ``scan`` could not search (a name that is not UTF-8): logged and

@@ -22,6 +22,7 @@ from dqaf_tui.events import (
     EngineError,
     Event,
     LiveUpdate,
+    Notice,
     StateChanged,
 )
 
@@ -177,6 +178,8 @@ class QueueModel:
         key = ev.episode
         if isinstance(ev, BackendsChanged):
             return Applied(backends=f"{ev.semantic} · {ev.feedback}")
+        if isinstance(ev, Notice):
+            return Applied(notice=(ev.message, "watching", ev.severity))
         if isinstance(ev, EngineError):
             if key:
                 self.errors[key] = ev.message
