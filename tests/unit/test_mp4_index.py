@@ -10,7 +10,6 @@ import struct
 from pathlib import Path
 
 import av
-import numpy as np
 import pytest
 from fixtures_writers import write_video
 
@@ -117,18 +116,44 @@ def _patched_edit(src: Path, dst: Path, *, media_time: int | None = None,
     return dst
 
 
-def _with_ctts(src: Path, dst: Path, offset: int) -> Path:
-    """``src`` (index after the media data) with a ``ctts`` box giving every sample but
-    the first a composition offset: only the index's box sizes change, no sample moves."""
+def _with_stbl_box(src: Path, dst: Path, box: bytes) -> Path:
+    """``src`` (index after the media data) with ``box`` added to its sample table:
+    only the index's box sizes change, no sample moves."""
     data = bytearray(src.read_bytes())
     stbl, _ = _box(data, STBL)
-    n = int(np.asarray(read_av1_index(src).dts).size)  # type: ignore[union-attr]
-    ctts = struct.pack(">I4sIIIIII", 32, b"ctts", 0, 2, 1, 0, n - 1, offset)
     end = stbl + struct.unpack_from(">I", data, stbl)[0]
-    data[end:end] = ctts
+    data[end:end] = box
     for i in range(1, len(STBL) + 1):
         at, size = _box(data, STBL[:i])
-        struct.pack_into(">I", data, at, size + len(ctts))
+        struct.pack_into(">I", data, at, size + len(box))
+    dst.write_bytes(bytes(data))
+    return dst
+
+
+def _n_samples(src: Path) -> int:
+    index = read_av1_index(src)
+    assert index is not None
+    return len(index.dts)
+
+
+def _with_ctts(src: Path, dst: Path, offset: int) -> Path:
+    """Every sample but the first given a composition offset."""
+    n = _n_samples(src)
+    return _with_stbl_box(src, dst, struct.pack(">I4sIIIIII", 32, b"ctts", 0, 2, 1, 0,
+                                                n - 1, offset))
+
+
+def _with_stps(src: Path, dst: Path, sample: int) -> Path:
+    """A partial sync sample: FFmpeg flags it as a keyframe too."""
+    return _with_stbl_box(src, dst, struct.pack(">I4sIII", 20, b"stps", 0, 1, sample))
+
+
+def _patched(src: Path, dst: Path, path: list[bytes], at: int, fmt: str, *values: int,
+             ) -> Path:
+    """``src`` with ``values`` written at ``at`` bytes into the body of the box ``path``."""
+    data = bytearray(src.read_bytes())
+    pos, _ = _box(data, path)
+    struct.pack_into(fmt, data, pos + 8 + at, *values)
     dst.write_bytes(bytes(data))
     return dst
 
@@ -136,10 +161,20 @@ def _with_ctts(src: Path, dst: Path, offset: int) -> Path:
 def test_an_index_ffmpeg_reads_otherwise_is_left_to_ffmpeg(
         svt: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     plain = _listing(svt, 0.0, None, index=True, monkeypatch=monkeypatch)
+    stss = [*STBL, b"stss"]
     altered = {
         "shifted": _patched_edit(svt, tmp_path / "shifted.mp4", media_time=2048),
         "short edit": _patched_edit(svt, tmp_path / "short.mp4", duration_scale=0.5),
         "ctts": _with_ctts(svt, tmp_path / "ctts.mp4", 1024),
+        "stps": _with_stps(svt, tmp_path / "stps.mp4", 6),
+        # sync samples 1, 11, 21 ... with two swapped: FFmpeg reads them in order only
+        "stss out of order": _patched(svt, tmp_path / "stss.mp4", stss, 12, ">II", 21, 11),
+        # the chunks' sample description 2 of 1: FFmpeg drops their samples
+        "stsc description": _patched(svt, tmp_path / "sdi.mp4", [*STBL, b"stsc"], 16,
+                                     ">I", 2),
+        # a time scale of 2^31 or more: FFmpeg reads it signed, as invalid
+        "mdhd scale": _patched(svt, tmp_path / "scale.mp4",
+                               [b"moov", b"trak", b"mdia", b"mdhd"], 12, ">I", 2**31),
     }
     for name, path in altered.items():
         assert read_av1_index(path) is None, name
@@ -161,4 +196,25 @@ def test_cut_files_other_codecs_and_garbage_are_left_to_ffmpeg(tmp_path: Path) -
     garbage = tmp_path / "garbage.mp4"
     garbage.write_bytes(b"\x00not a video\x01" * 100)
     for path in (half, moov_cut, h264, garbage, tmp_path / "missing.mp4"):
+        assert read_av1_index(path) is None, path.name
+
+
+def test_hostile_boxes_give_none_quickly_and_never_raise(svt: Path, tmp_path: Path) -> None:
+    """Counts that would allocate gigabytes, an empty box at the end of ``moov``, a
+    handler name that is not UTF-8 (PyAV cannot open such a file): None, at once."""
+    stts = [*STBL, b"stts"]
+    data = svt.read_bytes()
+    moov, _ = _box(data, [b"moov"])
+    cases = [
+        _patched(svt, tmp_path / "runs.mp4", stts, 4, ">I", 0xFFFFFFFF),
+        _patched(svt, tmp_path / "count.mp4", stts, 8, ">I", 0xFFFFFFFF),
+        _patched(svt, tmp_path / "sizes.mp4", [*STBL, b"stsz"], 4, ">II", 7, 0xFFFFFFFF),
+        _patched(svt, tmp_path / "handler.mp4", [b"moov", b"trak", b"mdia", b"hdlr"], 24,
+                 ">B", 0xFF),
+    ]
+    with_empty = bytearray(data) + struct.pack(">I4s", 8, b"mvhd")  # a box with no body
+    struct.pack_into(">I", with_empty, moov, struct.unpack_from(">I", data, moov)[0] + 8)
+    (tmp_path / "empty.mp4").write_bytes(bytes(with_empty))
+    cases.append(tmp_path / "empty.mp4")
+    for path in cases:
         assert read_av1_index(path) is None, path.name
