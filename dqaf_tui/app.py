@@ -117,16 +117,28 @@ class DqafApp(App[int]):
         self.status = StatusInfo(root=str(self.root), operator=self.operator or "")
         self.toast_sweeper = ToastSweeper(self)
         self.screen_change_signal.subscribe(self, self._screen_changed)
-        if self.operator:
-            self._start_engine()
-        else:
+        self._start_engine()  # watching starts at once, also while the name is asked
+        if not self.operator:
             self.push_screen(OperatorPrompt(), self._operator_given)
 
     def _operator_given(self, name: str | None) -> None:
         """The start-up prompt's answer: None (escape) watches without an operator
         (episodes and assessments need none; the first decision asks for the name)."""
         self._set_operator(name)
-        self._start_engine()
+        if name is not None:
+            self._recount()
+
+    def _recount(self) -> None:
+        """Today's decision counts of the operator now at the station."""
+        engine = self.engine
+        if engine is None:  # _engine_ready counts them
+            return
+
+        async def recount() -> None:
+            self._set_status(**await asyncio.to_thread(decision_counts, engine.store,
+                                                       self.operator))
+
+        self.run_worker(recount(), group="refresh", exit_on_error=False)
 
     def _set_operator(self, name: str | None) -> None:
         self.operator = name
@@ -168,6 +180,8 @@ class DqafApp(App[int]):
             self.notify(problem, title="task", severity="error", timeout=15)
         self._set_status(task=started.task, **started.counts,
                          backends=started.engine.backends_status)
+        if self.operator != started.operator:  # named while the engine was being built
+            self._recount()
         self._broadcast(RowsChanged(frozenset(started.rows)))
         # What start-up built (Textual, the models, the rows) lives as long as the app:
         # out of the collector's full passes (dqaf_tui.runtime), until run_app returns.

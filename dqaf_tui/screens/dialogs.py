@@ -17,7 +17,7 @@ from textual.widgets import Input, Label
 
 from dqaf_tui import keymap as k
 
-START_HINT = "enter to start · escape to go on without a name"
+START_HINT = "enter to give it · escape to go on without a name"
 DECISION_HINT = "enter to record the decision · escape to cancel it"
 
 

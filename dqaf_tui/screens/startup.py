@@ -27,6 +27,8 @@ class Started:
     plan: list[str]
     counts: dict[str, int]
     problems: list[str] = field(default_factory=list)
+    operator: str | None = None
+    """The operator ``counts`` are of."""
 
 
 def task_summary(session: Session, root: Path) -> tuple[str, list[str]]:
@@ -65,4 +67,4 @@ def open_engine(factory: EngineFactory | None, root: Path, session: Session,
         factory = Engine
     engine = factory(root, session, state_dir=state_dir, on_event=on_event)
     return Started(engine, load_rows(engine.store), task, plan,
-                   decision_counts(engine.store, operator), problems)
+                   decision_counts(engine.store, operator), problems, operator)

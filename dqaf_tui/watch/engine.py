@@ -251,8 +251,7 @@ class Engine:
         # from, and a `recording` left by an earlier run is not believed either.
         if row is None or row.fingerprint != fp:
             row = self.writes.best_effort(f"recording {key}", lambda: self.store.upsert_episode(
-                key, d, fp, "unitree_json", task=task, operator=self.session.operator,
-                state=EpisodeState.DISCOVERED))
+                key, d, fp, "unitree_json", task=task, state=EpisodeState.DISCOVERED))
         pending = self.store.needs_analysis(key, fp)
         state = EpisodeState(row.state) if row is not None else EpisodeState.DISCOVERED
         if not pending and state != EpisodeState.ASSESSED and self._left_provisional(key):
@@ -542,11 +541,13 @@ class Engine:
         stored. A provisional one is tried once (the final one follows) and leaves the
         episode ``analyzing``; the final one is retried (``StoreWrites.retrying``)."""
         dump = report.model_dump(mode="json")
+        # Who recorded it: the station's operator for a take recorded while watching;
+        # nobody known for one found already recorded (an earlier run's name is kept).
+        operator = self.session.operator if key in self._recorded_here else None
 
         def write() -> int:
             self.store.upsert_episode(key, path, fp, ep.source_format.value, task=task.name,
-                                      operator=self.session.operator,
-                                      state=EpisodeState.ANALYZING)
+                                      operator=operator, state=EpisodeState.ANALYZING)
             return self.store.add_assessment(key, dump, fp)
 
         what = f"storing the {'provisional ' if provisional else ''}assessment of {key}"

@@ -148,7 +148,8 @@ async def test_operator_is_asked_when_missing(tmp_path: Path) -> None:
     async with app.run_test(size=SIZE) as pilot:
         await settle(pilot)
         assert isinstance(app.screen, OperatorPrompt)
-        assert app.engine is None, "the engine waits for the operator"
+        assert app.engine is not None and app.engine.started, \
+            "watching waits for no name"
         await pilot.press(*"bo", "enter")
         await settle(pilot)
         assert isinstance(app.screen, QueueScreen)

@@ -71,7 +71,7 @@ async def test_ctrl_q_quits_from_the_operator_prompt(tmp_path: Path) -> None:
         await pilot.press("ctrl+q")
         await pilot.pause()
         assert app.return_code == 0, "ctrl+q did not quit"
-    assert app.engine is None
+    assert app.engine is not None and app.engine.stopped, "the engine was left running"
 
 
 async def test_q_is_typed_into_the_operator_name(tmp_path: Path) -> None:
