@@ -94,6 +94,7 @@ class _Ctx:
     when: str          # "Between 12.5 s and 17.5 s"
     during: str        # ', during "grasp the can",' or ","
     near: bool
+    cut: bool = False  # the recorder stopped writing before it closed the file
 
     def vs(self, thr: str) -> str:
         """The threshold clause: `` (limit X)``, or ``, close to the limit of X``."""
@@ -216,6 +217,12 @@ def _stall(c: _Ctx) -> tuple[str, str]:
 def _incomplete(c: _Ctx) -> tuple[str, str]:
     last = step_text(c.plan[-1]) if c.plan else ""
     where = f" during \"{c.step}\"" if c.step else ""
+    if c.cut:  # the file ends unclosed: what is missing was not recorded, maybe done
+        return (f"The recording is cut off: it ends{where} at {_num(c.e.value, 0)} % "
+                "progress, and the recorder never closed the file (it stopped writing), "
+                "so the end of the task is missing from it.",
+                "Redo the take. If the recording was not stopped on purpose, check the "
+                "recorder: it stopped before it could close the file.")
     what = f"The task was not finished: the episode ended{where} at {_num(c.e.value, 0)} % progress"
     if last and c.step != last:
         what += f", before the last step, \"{last}\""
@@ -316,14 +323,16 @@ class TemplateFeedback:
         ctx = _Ctx(e=e, plan=plan, step=step, kind=action_of(step), near=e.status == "near",
                    obj=object_of(step, *plan, task.description),
                    when=f"Between {t0:.1f} s and {max(t0, t1):.1f} s",
-                   during=f", during \"{step}\"," if step else ",")
+                   during=f", during \"{step}\"," if step else ",",
+                   cut=a.episode.status == "aborted")
         if e.metric in ("backtracking", "progress_drop"):
             what, change = _regression(ctx, _went_to(e, a, plan))
         else:
             what, change = _WRITERS.get(e.metric, _generic)(ctx)
         if ctx.near:
             change = "To keep a margin: " + change[:1].lower() + change[1:]
-        tip = coaching_tip(task.coaching, e.metric, step, set() if used is None else used)
+        tip = "" if ctx.cut and e.metric == "incomplete" else coaching_tip(  # no coaching
+            task.coaching, e.metric, step, set() if used is None else used)  # for a cut file
         return FeedbackItem(
             what=what, change=f"{change} {tip}".strip(),
             where=FeedbackWhere(subtask=sub, t_start=round(t0, 3), t_end=round(max(t0, t1), 3)),

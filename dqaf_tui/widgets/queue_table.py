@@ -74,6 +74,9 @@ def state_cell(row: QueueRow, live: LiveUpdate | None, narrow: bool = False) -> 
         return Text("◌ analyzing", style="cyan")
     if row.state == EpisodeState.FAILED:
         return Text("✗ failed", style="bold red")
+    if row.state == EpisodeState.ASSESSED and row.report is not None \
+            and (row.report.get("episode") or {}).get("status") == "aborted":
+        return Text("✂ cut off", style="bold yellow")  # the recorder stopped writing
     return Text(row.state, style=_STATE_STYLES.get(row.state, ""))
 
 

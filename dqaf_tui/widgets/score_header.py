@@ -78,6 +78,9 @@ def header_text(key: str, a: Assessment | None, state: str, decision: str | None
     if provisional:
         text.append(" ")
         text.append(" prov. " if short else " provisional ", style="bold black on grey70")
+    if a.episode.status == "aborted":  # the recorder stopped writing: not the operator
+        text.append(" ")
+        text.append(" cut " if short else " recording cut off ", style="bold black on yellow")
     if label.judged:
         text.append("  ")
         if a.verdict != "pass" or not a.errors.major:  # else the badge gives the count

@@ -256,3 +256,27 @@ def test_repair_never_returns_nothing() -> None:
     assert fixed.evidence == [] and fixed.source == "template"
     a, items = good()
     assert repair_feedback([], a, TemplateFeedback(), TASK) == items
+
+
+def test_a_cut_off_recording_is_not_blamed_on_the_operator() -> None:
+    """An unterminated file (the recorder stopped writing: ``aborted``) that ends
+    mid-task: the feedback says the recording is cut off and to redo it, without the
+    advice to finish the task or the task's coaching on stopping early."""
+    from dqaf_tui.simulate.taskfile import COACHING as SAMPLE_COACHING
+
+    coaching = TASK.model_copy(update={"coaching": SAMPLE_COACHING})
+    evidence = [ev("E1", "incomplete", 5.0, 6.3, 3, 58.0, 90.0, kind="semantic")]
+    finished = TemplateFeedback().write(assessment(evidence, duration=6.3), coaching)[0]
+    cut = assessment(evidence, duration=6.3)
+    cut = cut.model_copy(update={"episode": cut.episode.model_copy(
+        update={"status": "aborted"})})
+    item = TemplateFeedback().write(cut, coaching)[0]
+    assert finished.what.startswith("The task was not finished")
+    assert finished.change.startswith("Carry on through the last step")
+    assert finished.change.endswith("Do not stop halfway to think; if a step goes wrong, "
+                                    "finish the episode and redo it.")
+    assert item.what.startswith('The recording is cut off: it ends during "lift the can" '
+                                "at 58 % progress")
+    assert item.change.startswith("Redo the take.")
+    assert "Carry on" not in item.change and "Do not stop halfway" not in item.change
+    assert item.evidence == ["E1"] and item.severity == "major"
