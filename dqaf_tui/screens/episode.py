@@ -163,7 +163,8 @@ class EpisodeScreen(Screen[None]):
 
     def _titles(self) -> None:
         self.query_one("#feedback-box").border_title = "Feedback"
-        self.query_one("#metrics").border_title = "Telemetry per segment (value / threshold)"
+        self.query_one("#metrics").border_title = \
+            "Telemetry per segment (left: whole take, value / threshold)"
         self.query_one("#steps").border_title = "Telemetry per step"
         self.query_one("#evidence").border_title = "Evidence"
 

@@ -1,6 +1,7 @@
 """Telemetry per segment: one row per metric, one coloured cell run per 2.5 s segment.
 
-The gutter shows the episode-level value against its threshold (red when above). Each
+The gutter shows the whole take's value against its own threshold (red when above), as the
+border title says: the segments are judged against the segment thresholds. Each
 segment's cells are a block whose height is the segment value relative to the
 segment threshold (a full block at 4/3 of it or more), coloured by the segment's status:
 green ok, yellow near, red exceed; a dot where the metric is undefined. Cells sit on the
