@@ -1,7 +1,9 @@
 """The feedback: what went wrong, where (subtask and time window), and what to change.
 
 Each item is a short block, major items first, with the evidence ids it cites so the
-operator can find them in the evidence table. A provisional assessment (the models'
+operator can find them in the evidence table. An item whose evidence only came close to
+its thresholds is marked ``near`` (a margin to keep), not ``minor``: the header's minor
+count counts the items over their threshold. A provisional assessment (the models'
 final one is pending) says so first. A take that could not be assessed shows the error
 instead, and that it can be marked for redo.
 """
@@ -14,7 +16,8 @@ from rich.text import Text
 from dqaf_tui.report import Assessment, FeedbackItem
 from dqaf_tui.widgets.wrapped_text import WrappedText
 
-_MARK = {"major": ("MAJOR", "bold white on red"), "minor": ("minor", "black on yellow")}
+_MARK = {"major": ("MAJOR", "bold white on red"), "minor": ("minor", "black on yellow"),
+         "near": ("near", "black on grey70")}
 
 
 def _where(item: FeedbackItem, plan: list[str]) -> str:
@@ -26,8 +29,12 @@ def _where(item: FeedbackItem, plan: list[str]) -> str:
     return where
 
 
-def feedback_block(item: FeedbackItem, plan: list[str]) -> Text:
-    label, style = _MARK[item.severity]
+def feedback_block(item: FeedbackItem, plan: list[str],
+                   near: frozenset[str] = frozenset()) -> Text:
+    """One item; ``near``: the ids of the evidence that only came close to a threshold
+    (an item citing only those is marked ``near``)."""
+    close = item.severity == "minor" and bool(item.evidence) and set(item.evidence) <= near
+    label, style = _MARK["near" if close else item.severity]
     text = Text()
     text.append(f" {label} ", style=style)
     text.append(" ")
@@ -84,4 +91,5 @@ class FeedbackPanel(WrappedText):
             self.update(Group(*head, Text("No feedback: nothing to change in this episode.",
                                           style="green")))
             return
-        self.update(Group(*head, *(feedback_block(f, assessment.plan) for f in items)))
+        near = frozenset(e.id for e in assessment.evidence if e.status == "near")
+        self.update(Group(*head, *(feedback_block(f, assessment.plan, near) for f in items)))

@@ -57,6 +57,22 @@ def test_feedback_block_says_what_where_and_change() -> None:
     assert "[E1]" in text and "Close the hand once" in text
 
 
+def test_a_feedback_item_on_near_evidence_reads_near_not_minor() -> None:
+    """The header counts minor errors over their threshold; an item whose evidence only
+    came close says ``near``, so the list and the count agree."""
+    from dqaf_tui.report import FeedbackItem, FeedbackWhere
+
+    item = FeedbackItem(what="jerky", where=FeedbackWhere(t_start=5.0, t_end=7.5),
+                        change="To keep a margin: move steadily.", evidence=["E2"],
+                        severity="minor")
+    assert feedback_block(item, []).plain.startswith(" minor ")
+    assert feedback_block(item, [], frozenset({"E2"})).plain.startswith(" near ")
+    mixed = item.model_copy(update={"evidence": ["E2", "E3"]})
+    assert feedback_block(mixed, [], frozenset({"E2"})).plain.startswith(" minor ")
+    major = item.model_copy(update={"severity": "major"})
+    assert feedback_block(major, [], frozenset({"E2"})).plain.startswith(" MAJOR ")
+
+
 def test_frame_of_a_missing_episode_is_a_caption_not_an_error(tmp_path) -> None:
     frame = frame_at(tmp_path / "nowhere", 2.0)
     assert frame.image is None and "no camera" in frame.caption
