@@ -203,7 +203,9 @@ class DqafApp(App[int]):
         if done.backends is not None:
             status = (self.engine.backends_status if self.engine else "") or done.backends
             self._set_status(backends=str(status))
-        if done.notice is not None and self.backlog.announces_itself(done.key):
+        # A live alert is listed by the live panel: a toast only where that is not shown
+        shown = done.live_only and isinstance(self.screen, QueueScreen)
+        if done.notice is not None and not shown and self.backlog.announces_itself(done.key):
             self._notice(*done.notice)
         if done.key is None:
             return

@@ -13,6 +13,7 @@ from dataclasses import dataclass, field, replace
 from datetime import datetime
 from typing import TYPE_CHECKING, Any, Literal
 
+from dqaf_tui.analysis.metrics import texts_of
 from dqaf_tui.episode import EpisodeState
 from dqaf_tui.events import (
     Alert,
@@ -199,8 +200,8 @@ class QueueModel:
                 return Applied(key=key, notice=self._tell(key, self.errors[key]))
         elif isinstance(ev, Alert):
             self.add_alert(ev)
-            return Applied(key=key, notice=(f"{ev.metric}: {ev.message}", key, "warning"),
-                           live_only=True)
+            return Applied(key=key, notice=(f"{texts_of(ev.metric).short}: {ev.message}", key,
+                                            "warning"), live_only=True)
         elif isinstance(ev, Assessed):
             self.errors.pop(key, None)
             return Applied(key=key, assessed=True)

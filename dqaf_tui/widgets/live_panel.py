@@ -12,6 +12,7 @@ from rich.text import Text
 from textual.app import ComposeResult
 from textual.containers import Vertical
 
+from dqaf_tui.analysis.metrics import texts_of
 from dqaf_tui.events import Alert, LiveUpdate
 from dqaf_tui.widgets.progress_trace import ProgressTrace
 from dqaf_tui.widgets.text_block import TextBlock
@@ -41,7 +42,7 @@ def alerts_text(alerts: Sequence[Alert]) -> Text:
     for a in alerts[-SHOWN_ALERTS:]:
         line = Text("⚠ ", style="bold yellow")
         line.append(f"{a.t_start:.1f}–{a.t_end:.1f}s ", style="dim")
-        line.append(f"{a.metric}: ", style="bold")
+        line.append(f"{texts_of(a.metric).short}: ", style="bold")
         line.append(a.message)
         lines.append(line)
     return Text("\n").join(lines)

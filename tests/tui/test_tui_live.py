@@ -33,12 +33,26 @@ async def test_live_panel_follows_the_recording(tmp_path: Path) -> None:
         assert panel.display
         title = str(panel.query_one("#live-title").render())
         assert "6.0 s" in title and "subtask 2" in title and "Grasp the can" in title
-        assert "chatter burst" in str(panel.query_one("#live-alerts").render())
+        assert "chatter: chatter burst" in str(panel.query_one("#live-alerts").render())
         assert len(panel.query_one(ProgressTrace)._points) == 12
         state = str(app.screen.query_one(QueueTable).get_cell("episode_0001", "state"))
         assert "40%" in state
         assert "episode_0001" in app.status.live
-        assert any("chatter burst" in n.message for n in app._notifications)
+        # listed by the live panel: no toast over it
+        assert not any("chatter burst" in n.message for n in app._notifications)
+
+        app.engine.discover("episode_0000")  # another screen over the queue: toasted
+        app.engine.set_state("episode_0000", "complete")
+        app.engine.assess("episode_0000", make_assessment("episode_0000"))
+        await settle(pilot)
+        app.open_episode("episode_0000")
+        await settle(pilot)
+        assert not isinstance(app.screen, QueueScreen)
+        app.engine.alert("episode_0001", "gripper_chatter", "second burst")
+        await settle(pilot)
+        assert any(n.message == "chatter: second burst" for n in app._notifications)
+        app.pop_screen()
+        await settle(pilot)
 
         app.engine.set_state("episode_0001", "complete")
         await settle(pilot)
