@@ -176,6 +176,7 @@ class EpisodeScreen(Screen[None]):
             return
         self.wide = wide
         await self.recompose()
+        self.refresh_bindings()  # the new footer shows its keys at the next bindings signal
         self._titles()
         detail, self.detail = self.detail, None
         if detail is not None:

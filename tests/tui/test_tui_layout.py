@@ -15,10 +15,12 @@ from pathlib import Path
 from typing import Any
 
 from sample_assessments import sample_assessment
+from textual.widgets._footer import FooterKey
 from tui_fakes import make_app, make_assessment, settle
 
 from dqaf_tui.screens.episode import EpisodeScreen
 from dqaf_tui.widgets.frame_view import FrameView
+from dqaf_tui.widgets.key_footer import KeyFooter
 from dqaf_tui.widgets.queue_table import QueueTable
 from dqaf_tui.widgets.telemetry_traces import TelemetryTraces
 
@@ -144,3 +146,6 @@ async def test_a_resize_across_the_breakpoint_rebuilds_the_other_layout(
         assert screen.query_one("#episode-body").has_class("-wide")
         assert len(screen.query_one(TelemetryTraces).traces) == 4
         assert on_first_screen(app, "#steps")
+        await settle(pilot)
+        keys = [k.key for k in screen.query_one(KeyFooter).query(FooterKey)]
+        assert {"a", "r", "escape"} <= set(keys), f"the rebuilt footer shows {keys}"
