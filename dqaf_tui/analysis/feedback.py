@@ -190,7 +190,8 @@ _REDO = {
 
 
 def _regression(c: _Ctx, to: str) -> tuple[str, str]:
-    pts = _num(c.e.value, 0)
+    small = c.e.value is not None and abs(c.e.value) < 10  # as the evidence shows it
+    pts = _num(c.e.value, 1 if small else 0)
     if c.e.metric == "backtracking" and to:
         frm = f" from \"{c.step}\"" if c.step else ""
         what = (f"{c.when} the task went backwards{frm} to \"{to}\" ({pts} progress "
