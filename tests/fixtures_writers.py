@@ -136,6 +136,21 @@ def write_video(path: Path, numbers: Sequence[int], fps: float = 30.0, codec: st
     return path
 
 
+def remux(src: Path, dst: Path, **options: str) -> Path:
+    """``src``'s first video stream copied packet by packet into a new MP4 ``dst``
+    (``options`` for the muxer, e.g. ``movflags="faststart"``: the index first)."""
+    import av
+
+    with av.open(str(src)) as i, av.open(str(dst), "w", options=options) as o:
+        ist = i.streams.video[0]
+        ost = o.add_stream_from_template(ist, opaque=True)
+        for packet in i.demux(ist):
+            if packet.dts is not None:
+                packet.stream = ost
+                o.mux(packet)
+    return dst
+
+
 def cut_media_data(path: Path) -> Path:
     """Drop the ``mdat`` atom of a faststart MP4: the file still opens and announces its
     frames in the header, but holds none (a half-copied video)."""

@@ -94,16 +94,25 @@ def checksums(folder: Path) -> dict[str, tuple[str, int, int]]:
     return out
 
 
-def recorder_died_long_ago(folder: Path, seconds_ago: float = 3600.0) -> None:
-    """An unterminated 1.5 s episode (45 frames of a slow right-arm motion) whose
-    recorder stopped writing ``seconds_ago``: its files' times are set back so."""
+def slow_reach(folder: Path, frames: int, *, finish: bool = False) -> Path:
+    """``frames`` frames of a slow right-arm motion written as the recorder writes them
+    (30 fps), the file closed only with ``finish``."""
     w = RecorderWriter(folder, fps=30.0)
     w.create()
     arm = [0.1, 0.2, 0.0, 0.5, 0.0, 0.0, 0.0]
-    for i in range(45):
+    for i in range(frames):
         q = {"left_arm": arm, "right_arm": [a + 0.003 * i for a in arm],
              "left_ee": [1.0] * 6, "right_ee": [1.0] * 6}
         w.add(q, q)
+    if finish:
+        w.finish()
+    return folder
+
+
+def recorder_died_long_ago(folder: Path, seconds_ago: float = 3600.0) -> None:
+    """An unterminated 1.5 s episode (45 frames of a slow right-arm motion) whose
+    recorder stopped writing ``seconds_ago``: its files' times are set back so."""
+    slow_reach(folder, 45)
     then = time.time() - seconds_ago
     for p in (folder / "data.json", folder / "colors"):
         os.utime(p, (then, then))

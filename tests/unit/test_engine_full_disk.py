@@ -13,16 +13,15 @@ import os
 import shutil
 import subprocess
 import sys
-import threading
 import time
 from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
-from waiting import wait_for
+from waiting import Events, wait_for
 
 from dqaf_tui.errors import DqafError
-from dqaf_tui.events import Assessed, EngineError, Event
+from dqaf_tui.events import Assessed, EngineError
 from dqaf_tui.fingerprint import fingerprint
 from dqaf_tui.session import Session
 from dqaf_tui.simulate import EpisodeSpec, simulate, write_episode
@@ -86,20 +85,6 @@ def recordings(tmp_path: Path, template: Path) -> Path:
     root = tmp_path / "rec"
     shutil.copytree(template, root / TASK)
     return root
-
-
-class Events:
-    def __init__(self) -> None:
-        self.items: list[Event] = []
-        self.lock = threading.Lock()
-
-    def __call__(self, e: Event) -> None:
-        with self.lock:
-            self.items.append(e)
-
-    def of(self, kind: type) -> list:
-        with self.lock:
-            return [e for e in self.items if isinstance(e, kind)]
 
 
 def new_takes(root: Path, seeds: range) -> list[str]:

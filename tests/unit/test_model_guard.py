@@ -17,10 +17,11 @@ from pathlib import Path
 import pytest
 from ollama_server import FakeOllama, Fault, always
 from pydantic import BaseModel
+from waiting import Events
 
 from dqaf_tui.analysis.fusion import fuse
 from dqaf_tui.analysis.pipeline import Backends
-from dqaf_tui.events import Assessed, BackendsChanged, Event
+from dqaf_tui.events import Assessed, BackendsChanged
 from dqaf_tui.llm.client import LlmError, OllamaClient, deadline_scope
 from dqaf_tui.llm.config import OllamaSettings
 from dqaf_tui.llm.guard import Breaker
@@ -88,21 +89,6 @@ def test_requests_are_cut_at_the_deadline_not_at_the_request_timeout() -> None:
         assert time.monotonic() - t0 < 1.5
         assert err.value.kind == "timeout"
         client.close()
-
-
-class Events:
-    def __init__(self) -> None:
-        self.items: list[Event] = []
-        self.lock = threading.Lock()
-
-    def __call__(self, e: Event) -> None:
-        with self.lock:
-            self.items.append(e)
-
-    def of(self, kind: type, key: str | None = None) -> list:
-        with self.lock:
-            return [e for e in self.items if isinstance(e, kind)
-                    and (key is None or e.episode == key)]
 
 
 def finals(events: Events) -> dict[str | None, Assessed]:

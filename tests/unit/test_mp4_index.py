@@ -9,9 +9,8 @@ from __future__ import annotations
 import struct
 from pathlib import Path
 
-import av
 import pytest
-from fixtures_writers import write_video
+from fixtures_writers import remux, write_video
 
 from dqaf_tui.sources import video
 from dqaf_tui.sources.mp4_index import read_av1_index
@@ -43,23 +42,12 @@ def _same_as_ffmpeg(path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
             (path.name, lo, hi)
 
 
-def _remux(src: Path, dst: Path, **options: str) -> Path:
-    with av.open(str(src)) as i, av.open(str(dst), "w", options=options) as o:
-        ist = i.streams.video[0]
-        ost = o.add_stream_from_template(ist, opaque=True)
-        for packet in i.demux(ist):
-            if packet.dts is not None:
-                packet.stream = ost
-                o.mux(packet)
-    return dst
-
-
 @pytest.mark.realdata
 def test_the_real_videos_are_listed_as_ffmpeg_demuxes_them(
         real_data_dir: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     files = sorted((real_data_dir / "videos").rglob("*.mp4"))
     assert len(files) >= 3
-    files.append(_remux(files[0], tmp_path / "fast.mp4", movflags="faststart"))
+    files.append(remux(files[0], tmp_path / "fast.mp4", movflags="faststart"))
     for path in files:
         _same_as_ffmpeg(path, monkeypatch)
     index = read_av1_index(files[0])

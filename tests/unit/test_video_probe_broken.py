@@ -15,7 +15,7 @@ from typing import Any
 import av
 import numpy as np
 import pytest
-from fixtures_writers import cut_media_data, write_video
+from fixtures_writers import cut_media_data, remux, write_video
 
 from dqaf_tui.sources.lerobot import LeRobotDataset
 from dqaf_tui.sources.video import VideoProbeError, probe_video
@@ -73,16 +73,8 @@ def _reference_decode(path: Path) -> str:
 def av1(real_data_dir: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A real AV1 episode video remuxed with its index first (``faststart``), so that a
     cut file still opens, as a half-copied one does."""
-    out = tmp_path_factory.mktemp("av1") / "fast.mp4"
-    with av.open(str(real_data_dir / VIDEO)) as src, \
-            av.open(str(out), "w", options={"movflags": "faststart"}) as dst:
-        ist = src.streams.video[0]
-        ost = dst.add_stream_from_template(ist, opaque=True)
-        for packet in src.demux(ist):
-            if packet.dts is not None:
-                packet.stream = ost
-                dst.mux(packet)
-    return out
+    return remux(real_data_dir / VIDEO, tmp_path_factory.mktemp("av1") / "fast.mp4",
+                 movflags="faststart")
 
 
 @pytest.mark.realdata

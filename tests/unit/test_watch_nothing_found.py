@@ -7,30 +7,15 @@ recorded afterwards is assessed as usual. A real engine, store and file watcher.
 from __future__ import annotations
 
 import shutil
-import threading
 from pathlib import Path
 
-from waiting import wait_for
+from waiting import Events, wait_for
 
-from dqaf_tui.events import Assessed, Event, Notice
+from dqaf_tui.events import Assessed, Notice
 from dqaf_tui.session import Session
 from dqaf_tui.simulate import EpisodeSpec, write_episode
 from dqaf_tui.watch.discovery import nothing_to_watch
 from dqaf_tui.watch.engine import Engine
-
-
-class Events:
-    def __init__(self) -> None:
-        self.items: list[Event] = []
-        self.lock = threading.Lock()
-
-    def __call__(self, e: Event) -> None:
-        with self.lock:
-            self.items.append(e)
-
-    def of(self, kind: type) -> list:
-        with self.lock:
-            return [e for e in self.items if isinstance(e, kind)]
 
 
 def _watch(root: Path, tmp_path: Path) -> tuple[Engine, Events]:
