@@ -111,6 +111,10 @@ def test_the_watcher_says_at_start_that_the_server_is_remote(
                     on_event=seen.append)
     engine.start()
     engine.stop()
-    (status,) = [e.detail for e in seen if isinstance(e, BackendsChanged)]
-    assert f"REMOTE model server http://{remote_server.host}: frames leave" in status
-    assert engine.backends_status == status
+    # at once, before any backend is known; then with the backends named (the folder
+    # is empty: they are named at start-up instead of at a first take), still saying it
+    statuses = [e.detail for e in seen if isinstance(e, BackendsChanged)]
+    assert statuses[0].startswith("starting · ") and len(statuses) == 2
+    for status in statuses:
+        assert f"REMOTE model server http://{remote_server.host}: frames leave" in status
+    assert engine.backends_status == statuses[-1]
