@@ -22,7 +22,7 @@ from dqaf_tui.screens.station import Station, decidable
 from dqaf_tui.watch.queue_model import QueueRow
 from dqaf_tui.widgets.key_footer import KeyFooter
 from dqaf_tui.widgets.live_panel import LivePanel
-from dqaf_tui.widgets.queue_table import NARROW, QueueTable
+from dqaf_tui.widgets.queue_table import QueueTable
 from dqaf_tui.widgets.status_bar import StatusBar
 
 SORT_WORDS = {"newest": "newest first", "oldest": "oldest first",
@@ -66,11 +66,11 @@ class QueueScreen(Screen[None]):
         yield KeyFooter()
 
     def on_mount(self) -> None:
-        self.table.set_narrow(self.size.width < NARROW)
+        self.table.set_width(self.size.width)
         self.redraw()
 
     def on_resize(self, event: events.Resize) -> None:
-        if self.table.set_narrow(event.size.width < NARROW):
+        if self.table.set_width(event.size.width):
             self.redraw()
 
     @property

@@ -80,10 +80,17 @@ def state_cell(row: QueueRow, live: LiveUpdate | None, narrow: bool = False) -> 
     return Text(row.state, style=_STATE_STYLES.get(row.state, ""))
 
 
+def key_cells(width: int) -> int:
+    """How much of an episode's key the queue shows on a terminal ``width`` cells wide:
+    what the other columns leave (about 88 cells of the wide table), at least 24; 22 on
+    the narrow table."""
+    return 22 if width < NARROW else max(24, width - 88)
+
+
 def row_cells(row: QueueRow, live: LiveUpdate | None, error: str | None,
-              narrow: bool = False) -> list[Text | str]:
+              narrow: bool = False, key_width: int = 24) -> list[Text | str]:
     """The cells of ``row`` in :data:`COLUMNS` order (without the narrow table's
-    dropped columns when ``narrow``)."""
+    dropped columns when ``narrow``), its key cut to ``key_width`` cells."""
     duration = live.duration_s if live is not None else row.duration_s
     dur = "" if duration is None else f"{duration:.1f}s"
     score: Text | str = ""
@@ -104,10 +111,10 @@ def row_cells(row: QueueRow, live: LiveUpdate | None, error: str | None,
         verdict = ""
     label, style = _DECISIONS.get(row.decision or "", ("", ""))
     if narrow:
-        return [_cut(row.key, 22), state_cell(row, live, True), dur, score, verdict,
+        return [_cut(row.key, key_width), state_cell(row, live, True), dur, score, verdict,
                 Text(label, style=style)]
-    return [_cut(row.key, 24), _cut(row.task or "", 12), state_cell(row, live), dur, score,
-            verdict, errors, Text(label, style=style)]
+    return [_cut(row.key, key_width), _cut(row.task or "", 12), state_cell(row, live), dur,
+            score, verdict, errors, Text(label, style=style)]
 
 
 class QueueTable(DataTable[Text | str], inherit_bindings=False):
@@ -128,6 +135,7 @@ class QueueTable(DataTable[Text | str], inherit_bindings=False):
     def __init__(self, *, id: str | None = None) -> None:
         super().__init__(id=id, cursor_type="row", zebra_stripes=True)
         self.narrow = False
+        self.key_width = 24
         self._add_columns()
 
     def _add_columns(self) -> None:
@@ -135,14 +143,19 @@ class QueueTable(DataTable[Text | str], inherit_bindings=False):
             if not (self.narrow and key in NARROW_DROPPED):
                 self.add_column(label, key=key)
 
-    def set_narrow(self, narrow: bool) -> bool:
-        """Use the narrow columns (module docstring) or the full ones; True when that
-        changed (the caller then shows the rows again)."""
-        if narrow == self.narrow:
+    def set_width(self, width: int) -> bool:
+        """Lay the table out for a terminal ``width`` cells wide: the narrow columns
+        (module docstring) or the full ones, the keys as long as they fit
+        (:func:`key_cells`); True when that changed (the caller then shows the rows
+        again)."""
+        narrow, keys = width < NARROW, key_cells(width)
+        if (narrow, keys) == (self.narrow, self.key_width):
             return False
-        self.narrow = narrow
-        self.clear(columns=True)
-        self._add_columns()
+        self.key_width = keys
+        if narrow != self.narrow:
+            self.narrow = narrow
+            self.clear(columns=True)
+            self._add_columns()
         return True
 
     @property
@@ -162,8 +175,8 @@ class QueueTable(DataTable[Text | str], inherit_bindings=False):
         keep = None if self.cursor_row == 0 else self.current_key
         self.clear()
         for row in rows:
-            self.add_row(*row_cells(row, live.get(row.key), errors.get(row.key), self.narrow),
-                         key=row.key)
+            self.add_row(*row_cells(row, live.get(row.key), errors.get(row.key), self.narrow,
+                                    self.key_width), key=row.key)
         keys = [r.key for r in rows]
         self.move_cursor(row=keys.index(keep) if keep in keys else 0, animate=False)
 

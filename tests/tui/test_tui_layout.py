@@ -124,6 +124,11 @@ async def test_queue_keeps_its_decision_column_and_shows_its_sort_at_80x24(
         await pilot.resize_terminal(120, 40)
         await settle(pilot)
         assert [str(c.label) for c in table.columns.values()][1] == "task"
+        # the room of a wide terminal goes to the keys: whole, not "…an/experts/..."
+        keys = {str(table.get_cell_at((r, 0))) for r in range(table.row_count)}
+        assert keys == {"pick_can/experts/episode_0001", "pick_can/experts/episode_0002"}
+        widths = [c.get_render_width(table) for c in table.columns.values()]
+        assert sum(widths) <= table.size.width
 
 
 async def test_a_resize_across_the_breakpoint_rebuilds_the_other_layout(
