@@ -134,11 +134,11 @@ class DqafApp(App[int]):
         if engine is None:  # _engine_ready counts them
             return
 
-        async def recount() -> None:
-            self._set_status(**await asyncio.to_thread(decision_counts, engine.store,
-                                                       self.operator))
+        self.run_worker(self._count_decisions(engine), group="refresh", exit_on_error=False)
 
-        self.run_worker(recount(), group="refresh", exit_on_error=False)
+    async def _count_decisions(self, engine: StationEngine) -> None:
+        self._set_status(**await asyncio.to_thread(decision_counts, engine.store,
+                                                   self.operator))
 
     def _set_operator(self, name: str | None) -> None:
         self.operator = name
@@ -286,9 +286,7 @@ class DqafApp(App[int]):
                 rows = await asyncio.to_thread(load_rows, engine.store, keys)
                 for row in rows.values():
                     self.model.put(row)
-                counts = await asyncio.to_thread(decision_counts, engine.store,
-                                                 self.operator)
-                self._set_status(**counts)
+                await self._count_decisions(engine)
                 self._broadcast(RowsChanged(frozenset(keys)))
                 for key in sorted(self._to_open & {r.key for r in rows.values() if r.assessed}):
                     self._to_open.discard(key)

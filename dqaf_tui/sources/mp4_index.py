@@ -101,14 +101,14 @@ def _boxes(data: bytes, start: int, end: int) -> list[tuple[bytes, int, int]]:
     return out
 
 
-def _children(data: bytes, start: int, end: int) -> dict[bytes, list[tuple[int, int]]]:
-    found: dict[bytes, list[tuple[int, int]]] = {}
+def _children(data: bytes, start: int, end: int) -> _Boxes:
+    found: _Boxes = {}
     for kind, a, b in _boxes(data, start, end):
         found.setdefault(kind, []).append((a, b))
     return found
 
 
-def _one(found: dict[bytes, list[tuple[int, int]]], kind: bytes) -> tuple[int, int]:
+def _one(found: _Boxes, kind: bytes) -> tuple[int, int]:
     boxes = found.get(kind, [])
     _require(len(boxes) == 1)
     return boxes[0]
@@ -194,10 +194,12 @@ def _plain_metadata(moov: bytes, udta: tuple[int, int]) -> None:
                     _text(moov[da + 8:db])
 
 
-def _track(moov: bytes) -> tuple[int, tuple[int, int], dict[bytes, list[tuple[int, int]]],
-                                 int]:
-    """The movie's time scale, the one ``trak`` box, its sample table's boxes and the
-    track's time scale, for a plain movie."""
+_Boxes = dict[bytes, list[tuple[int, int]]]
+
+
+def _track(moov: bytes) -> tuple[int, _Boxes, _Boxes, int]:
+    """The movie's time scale, the one ``trak`` box's boxes, its sample table's boxes
+    and the track's time scale, for a plain movie."""
     top = _children(moov, 0, len(moov))
     movie_scale = _time_scale(moov, _one(top, b"mvhd"))
     trak = _one(top, b"trak")
@@ -219,10 +221,10 @@ def _track(moov: bytes) -> tuple[int, tuple[int, int], dict[bytes, list[tuple[in
     stbl = _children(moov, *_one(minf, b"stbl"))
     _require(set(stbl) <= _PLAIN_STBL and all(len(v) == 1 for v in stbl.values())
              and (b"stco" in stbl) != (b"co64" in stbl))
-    return movie_scale, trak, stbl, scale
+    return movie_scale, t, stbl, scale
 
 
-def _samples(moov: bytes, stbl: dict[bytes, list[tuple[int, int]]],
+def _samples(moov: bytes, stbl: _Boxes,
              file_size: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``(dts, keyframe, size)`` of a plain sample table (module docstring)."""
     a, b = _one(stbl, b"stsd")
@@ -258,7 +260,7 @@ def _samples(moov: bytes, stbl: dict[bytes, list[tuple[int, int]]],
     return dts, keyframe, size
 
 
-def _inside(moov: bytes, stbl: dict[bytes, list[tuple[int, int]]], size: np.ndarray,
+def _inside(moov: bytes, stbl: _Boxes, size: np.ndarray,
             file_size: int) -> bool:
     """Whether the chunks hold exactly the samples, every one inside the file."""
     a, b = _one(stbl, b"stsc")
@@ -284,12 +286,12 @@ def _inside(moov: bytes, stbl: dict[bytes, list[tuple[int, int]]], size: np.ndar
     return bool(np.all(where + size <= file_size))
 
 
-def _plain_edits(moov: bytes, trak: tuple[int, int], last_dts: int, scale: int,
+def _plain_edits(moov: bytes, trak: _Boxes, last_dts: int, scale: int,
                  movie_scale: int) -> bool:
     """No edit list, or one edit from media time 0 at rate 1 that reaches more than a
     track tick past the last sample's start (FFmpeg then keeps every sample, its time
     unchanged)."""
-    edts = _children(moov, *trak).get(b"edts", [])
+    edts = trak.get(b"edts", [])
     if not edts:
         return True
     if len(edts) != 1:

@@ -21,6 +21,8 @@ import os
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
+from dqaf_tui.events import Notice
+
 DATA_FILE = "data.json"
 EPISODE_SUBDIRS = ("colors", "depths", "audios")
 
@@ -109,9 +111,9 @@ def episode_dir_of(root: Path, changed: Path) -> Path | None:
 _LOOK_DEPTH, _LOOK_ENTRIES = 4, 20_000
 
 
-def nothing_to_watch(root: Path) -> tuple[str, bool]:
-    """What to tell the operator when the start-up scan found no episode folder, and
-    whether ``root`` holds recordings ``watch`` does not follow.
+def nothing_to_watch(root: Path) -> Notice:
+    """What to tell the operator when the start-up scan found no episode folder (a
+    ``warning`` when ``root`` holds recordings ``watch`` does not follow).
 
     No recordings yet, and where ``root`` holds recordings of another kind (a LeRobot
     dataset root, ``meta/info.json``; ``.mcap`` files: within ``_LOOK_DEPTH`` levels,
@@ -136,15 +138,17 @@ def nothing_to_watch(root: Path) -> tuple[str, bool]:
             dirnames[:] = sorted(n for n in dirnames if not n.startswith("."))
     where = os.fsencode(root).decode("utf-8", "backslashreplace")
     if not datasets and not mcaps:
-        return (f"no recordings in {where} yet: each take appears here as it is "
-                "recorded (an episode folder with data.json, at any depth)"), False
+        return Notice(None, message=f"no recordings in {where} yet: each take appears "
+                      "here as it is recorded (an episode folder with data.json, at any "
+                      "depth)")
 
     def follows(what: str) -> str:
         return ("watch follows takes as they are recorded (episode folders with "
                 f"data.json); assess {what} with `dqaf-tui analyze {where}`")
 
     if datasets == ["."]:
-        return f"{where} is a LeRobot dataset, not a recorder's folder: {follows('it')}", True
+        return Notice(None, message=f"{where} is a LeRobot dataset, not a recorder's "
+                      f"folder: {follows('it')}", severity="warning")
     held = []
     if datasets:
         names = ", ".join(datasets[:3]) + (", ..." if len(datasets) > 3 else "")
@@ -152,6 +156,6 @@ def nothing_to_watch(root: Path) -> tuple[str, bool]:
                     f"({names})")
     if mcaps:
         held.append(f"{mcaps} MCAP file{'s' if mcaps > 1 else ''}")
-    return (f"{where} holds no recorder episode folders but {' and '.join(held)}: "
-            + follows("them")), True
+    return Notice(None, message=f"{where} holds no recorder episode folders but "
+                  f"{' and '.join(held)}: {follows('them')}", severity="warning")
 

@@ -61,7 +61,6 @@ from dqaf_tui.events import (
     Discovered,
     EngineError,
     Event,
-    Notice,
     StateChanged,
 )
 from dqaf_tui.fingerprint import fingerprint
@@ -156,10 +155,9 @@ class Engine:
                                                             self.use_polling)
         if not self.rescan():  # nothing yet: say so, and name the backends already
             self._describe_backends(self.root)
-            message, elsewhere = nothing_to_watch(self.root)
-            logger.info("%s", message)
-            self.emit(Notice(None, message=message,
-                             severity="warning" if elsewhere else "information"))
+            notice = nothing_to_watch(self.root)
+            logger.info("%s", notice.message)
+            self.emit(notice)
         for target, name in ((self._loop, "dqaf-loop"), (self._work_live, "dqaf-worker"),
                              (self._work_backlog, "dqaf-backlog")):
             t = threading.Thread(target=target, name=name, daemon=True)

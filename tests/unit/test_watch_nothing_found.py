@@ -73,8 +73,9 @@ def test_datasets_and_mcap_files_below_are_counted_hidden_ones_are_not(
         (root / "bags" / name).write_bytes(b"")
     _dataset(root / ".cache" / "hidden")
     (root / ".cache" / "x.mcap").write_bytes(b"")
-    message, elsewhere = nothing_to_watch(root)
-    assert elsewhere
+    notice = nothing_to_watch(root)
+    message = notice.message
+    assert notice.severity == "warning"
     assert message.startswith(f"{root} holds no recorder episode folders but 2 LeRobot "
                               "datasets (a, b/second) and 2 MCAP files: ")
     assert message.endswith(f"assess them with `dqaf-tui analyze {root}`")
