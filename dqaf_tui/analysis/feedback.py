@@ -18,8 +18,9 @@ The deterministic writer, also the fallback for invalid model-written items. Con
 - Wording: ``what`` gives the window, the step as ``during "<step>"`` (lower-case initial:
   reads for any plan wording) and value against threshold; ``change`` is advice for the
   metric *and* the kind of step (reach, grasp, carry, place, release: from its verb),
-  naming the step's or task's object (``the can``), plus the coaching sentence sharing
-  most words with the metric's keywords (then the step's; each sentence quoted once).
+  naming the step's or task's object (``the can``), plus the coaching sentence with
+  most of the metric's keywords, words or phrases (then the step's words; each
+  sentence quoted once; none when no sentence has a keyword).
 - Idle ends (status ``info``: ``idle_lead_in``, ``idle_lead_out``) are no problem and
   give no item, except a lead-out of ``LONG_LEAD_OUT_S`` (3 s) or more: one minor
   coaching line after the rest ("stop the recording when the arm is back at rest"),
@@ -374,14 +375,16 @@ def _sentences(text: str) -> list[str]:
 
 
 def coaching_tip(coaching: str, metric: str, step: str, used: set[str]) -> str:
-    """The unused coaching sentence sharing most words with the metric's keywords, ties
-    broken by words of the step ("" when none shares a keyword); marks it used."""
+    """The unused coaching sentence with most of the metric's keywords (a keyword is a
+    word or a phrase of whole words: ``MetricTexts``), ties broken by words of the step
+    ("" when none has a keyword); marks it used."""
     keys = texts_of(metric).keywords
     steps = {w for w in re.findall(r"[a-z]+", step.lower()) if len(w) > 3}
     best, score = "", (0, 0)
     for s in _sentences(coaching):
-        words = set(re.findall(r"[a-z]+", s.lower()))
-        n = (len(keys & words), len(steps & words))
+        words = re.findall(r"[a-z]+", s.lower())
+        text = f" {' '.join(words)} "
+        n = (sum(1 for k in keys if f" {k} " in text), len(steps & set(words)))
         if s not in used and n[0] > 0 and n > score:
             best, score = s, n
     if best:

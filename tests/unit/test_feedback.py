@@ -4,7 +4,13 @@ from __future__ import annotations
 
 import pytest
 
-from dqaf_tui.analysis.feedback import TemplateFeedback, action_of, object_of, step_text
+from dqaf_tui.analysis.feedback import (
+    TemplateFeedback,
+    action_of,
+    coaching_tip,
+    object_of,
+    step_text,
+)
 from dqaf_tui.analysis.feedback_validation import repair_feedback, validate_feedback
 from dqaf_tui.report import (
     Assessment,
@@ -171,6 +177,30 @@ def test_an_unrelated_coaching_sentence_is_not_quoted() -> None:
     assert "smoothly" not in item.change and "upright" not in item.change
     (smooth,) = TemplateFeedback().write(assessment([ev("E1", "ldlj", 0.0, 2.5, 1)]), task)
     assert smooth.change.endswith("Move smoothly and steadily.")
+
+
+@pytest.mark.parametrize(("kind", "sentence"), [
+    ("backtracking", "Do not stop halfway"),
+    ("progress_drop", "Do not stop halfway"),
+    ("stall", "Do not stop halfway"),
+    ("incomplete", "Do not stop halfway"),
+    ("static_fraction", "Move in one smooth motion"),
+    ("ldlj", "Move in one smooth motion"),
+    ("gripper_chatter", "Close the hand once"),
+    ("action_saturation", "If the arm stops following you"),
+    ("idle_lead_out", "Open the hand and bring the arm back to rest"),
+    ("idle_lead_in", ""),
+    ("unusable_recording", ""),
+])
+def test_each_fault_gets_the_coaching_sentence_about_it(kind: str, sentence: str) -> None:
+    """The sample task's coaching uses "back", "again" and "recording" in sentences
+    about other faults (a joint limit, the grip, the end of a take): a backtrack is
+    coached with the redo sentence, not the grip's "...on the table again", and an
+    unusable recording with none rather than "stop the recording"."""
+    from dqaf_tui.simulate.taskfile import COACHING as SAMPLE_COACHING
+
+    tip = coaching_tip(SAMPLE_COACHING, kind, PLAN[0], set())
+    assert tip.startswith(sentence) if sentence else tip == "", (kind, tip)
 
 
 def test_without_a_plan_no_subtask_is_named() -> None:

@@ -97,19 +97,27 @@ METRICS: dict[str, Metric] = _checked(Saturation(), Ldlj(), Chatter(), StaticFra
 #: (``anomalies``, ``regressions``) and the idle ends (``metrics.idle_ends``).
 EVIDENCE_TEXTS: dict[str, MetricTexts] = {
     "backtracking": MetricTexts.of("backtrack", "progress went backwards",
-                                   "back redo restart again retry undo over"),
+                                   "redo, redid, retry, undo, restart, backtrack, go back, "
+                                   "going back, start over, do it over, back and forth"),
     "progress_drop": MetricTexts.of("regress", "progress went backwards",
-                                    "back redo restart again retry path"),
+                                    "redo, redid, retry, undo, restart, go back, going back, "
+                                    "start over, lose, lost, drop, dropped"),
     "stall": MetricTexts.of("stall", "no progress for a while",
-                            "pause stop hesitate stuck keep moving"),
+                            "stall, stuck, hesitate, halfway, think, keep moving, do not stop, "
+                            "pause"),
     "incomplete": MetricTexts.of("incomplete", "the task is not finished",
-                                 "finish complete end all last"),
+                                 "finish, finished, complete, completed, every step, "
+                                 "last step, halfway"),
     "unusable_recording": MetricTexts.of("recording", "the recording cannot be judged",
-                                         "redo record again recording start"),
+                                         "recorder, camera, cameras, tracking, headset, "
+                                         "calibrate, calibration, record again"),
     "idle_lead_in": MetricTexts.of("lead-in", "the arms wait before starting",
-                                   "start begin wait ready"),
+                                   "begin, begins, ready, start moving, right away, "
+                                   "as soon as"),
     "idle_lead_out": MetricTexts.of("lead-out", "the arms wait after the task",
-                                    "stop recording rest end before"),
+                                    "to rest, at rest, rest pose, rest position, "
+                                    "stop the recording, stop recording, end the recording, "
+                                    "when you are done"),
 }
 
 

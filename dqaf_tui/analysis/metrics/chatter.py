@@ -67,7 +67,7 @@ class Chatter:
     spread_floor = MappingProxyType({"episode": 0.4, "segment": 0.4})
     median_margin = 0.0
     texts = MetricTexts.of("chatter", "the hand is opening and closing repeatedly",
-                           "grip grasp close closed open hand fingers squeeze once")
+                           "grip, grasp, close, closed, open, hand, fingers, squeeze, once, pulse")
     weight = 1.0
 
     def steps(self, inp: MetricInput) -> StepEvidence:

@@ -193,7 +193,11 @@ class MetricTexts:
     - ``short``: its label in the metric rows and the evidence table (at most 10
       characters);
     - ``alert``: what a live alert says while recording ("the arms stopped moving");
-    - ``keywords``: the words that pick the task's coaching sentence for its feedback.
+    - ``keywords``: the words, or phrases of words, that pick the task's coaching
+      sentence for its feedback. Each must say this kind of fault on its own: a word
+      that many sentences use for something else ("back", "again", "over") would pick
+      a sentence about another fault, so such a word only counts inside a phrase
+      ("go back", "start over").
     """
 
     short: str
@@ -202,7 +206,9 @@ class MetricTexts:
 
     @classmethod
     def of(cls, short: str, alert: str, keywords: str) -> MetricTexts:
-        return cls(short, alert, frozenset(keywords.split()))
+        """``keywords``: comma-separated words or phrases, in lower case."""
+        return cls(short, alert, frozenset(" ".join(k.split()) for k in keywords.split(",")
+                                           if k.strip()))
 
 
 @dataclass

@@ -51,7 +51,8 @@ class Saturation:
     spread_floor = MappingProxyType({"episode": 0.05, "segment": 0.05})
     median_margin = 0.0
     texts = MetricTexts.of("saturation", "an arm is at its joint limits",
-                           "limit limits stretch stretched range closer posture extend reach")
+                           "limit, limits, stretch, stretched, range, closer, posture, "
+                           "extend, reach")
     weight = 1.0
 
     def steps(self, inp: MetricInput) -> StepEvidence:

@@ -140,8 +140,8 @@ class Ldlj:
     spread_floor = MappingProxyType({"episode": 1.0, "segment": 1.0})
     median_margin = 1.0
     texts = MetricTexts.of("jerk ldlj", "the arm motion is jerky",
-                           "smooth smoothly steady slow slowly jerk jerky speed continuous "
-                           "gentle gently")
+                           "smooth, smoothly, steady, steadily, slow, slowly, jerk, jerky, "
+                           "jolt, jolts, speed, continuous, gentle, gently")
     weight = 1.0
 
     def steps(self, inp: MetricInput) -> StepEvidence:

@@ -88,7 +88,8 @@ class StaticFraction:
     spread_floor = MappingProxyType({"episode": 0.15, "segment": 0.4})
     median_margin = 0.0
     texts = MetricTexts.of("pauses", "the arms stopped moving",
-                           "pause stop hesitate still wait waiting idle")
+                           "pause, pauses, hesitate, still, wait, waiting, idle, keep moving, "
+                           "stop moving, do not stop")
     weight = 1.0
 
     def steps(self, inp: MetricInput) -> StepEvidence:
