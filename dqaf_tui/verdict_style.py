@@ -13,9 +13,10 @@ that it cannot mislead:
 A take that could not be assessed at all shows its failure reason
 (:func:`failure_text`): the beginning of it, which says what is wrong.
 
-A presentation rule, so it lives with the widgets; the command line's summary table
-(``commands/summary.py``) words its verdicts the same way. Importing this module
-imports nothing of Textual.
+One rule for every place a person reads an outcome, so it lives in the core: the
+station's widgets, the command line's summary table (``commands/summary.py``) and the
+queue's filter (``watch.queue_model``: "to fix" finds what the verdict column shows)
+word verdicts the same way. Importing this module imports nothing of Textual.
 """
 
 from __future__ import annotations

@@ -1,5 +1,5 @@
 """The human-readable summary table of ``analyze`` (rich); verdicts read as on the
-station's screens (``widgets.verdict_style``: "cannot judge: redo", "pass, 2 to fix").
+station's screens (``verdict_style``: "cannot judge: redo", "pass, 2 to fix").
 
 Under the table, a warning for every task file whose ``[reference]`` episodes cannot
 be read (:func:`reference_problems`; paths in a task file are relative to it, so a
@@ -13,8 +13,8 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from dqaf_tui.report import Assessment, ReadFailure
+from dqaf_tui.verdict_style import verdict_label
 from dqaf_tui.widgets.score_style import score_style
-from dqaf_tui.widgets.verdict_style import verdict_label
 
 SEVERITY_ORDER = {"major": 0, "minor": 1}
 

@@ -26,6 +26,8 @@ from dqaf_tui.events import (
     Notice,
     StateChanged,
 )
+from dqaf_tui.verdict_style import verdict_label
+from dqaf_tui.watch.provisional import is_provisional
 
 if TYPE_CHECKING:
     from dqaf_tui.store import Store
@@ -62,9 +64,18 @@ class QueueRow:
         return self.assessment_id is not None
 
     def search_text(self) -> str:
-        """Lower-case text the filter matches against."""
+        """Lower-case text the filter matches against: the row's key, task, state,
+        verdict, decision and failure reason, and the words the queue shows for them
+        ("pass, 2 to fix", "cannot judge: redo", "provisional", "cut off")."""
+        report = self.report or {}
+        label = verdict_label(self.verdict, self.major, report.get("verdict_basis"))
+        shown = [label.short if label is not None else ""]
+        if self.report is not None and is_provisional(self.report):
+            shown.append("provisional")
+        if (report.get("episode") or {}).get("status") == "aborted":
+            shown.append("cut off")
         parts = [self.key, self.task or "", self.state, self.verdict or "",
-                 self.decision or "undecided", self.reason or ""]
+                 self.decision or "undecided", self.reason or "", *shown]
         return " ".join(parts).lower()
 
 

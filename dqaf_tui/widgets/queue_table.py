@@ -8,7 +8,7 @@ rewrites the state cell of its row (:meth:`QueueTable.show_live`).
 The state cell of a take assessed provisionally (the models' final assessment is
 pending or queued, ``watch.provisional``) reads "◌ provisional" until the final one
 arrives.
-The verdict cell words the verdict as :mod:`~dqaf_tui.widgets.verdict_style` does
+The verdict cell words the verdict as :mod:`~dqaf_tui.verdict_style` does
 (``cannot judge: redo`` without a score, ``pass, 2 to fix``); for a take that failed or
 stopped without an assessment it shows the beginning of the reason.
 
@@ -29,10 +29,10 @@ from textual.widgets import DataTable
 
 from dqaf_tui.episode import EpisodeState
 from dqaf_tui.events import LiveUpdate
+from dqaf_tui.verdict_style import clip, failure_text, verdict_label
 from dqaf_tui.watch.provisional import is_provisional
 from dqaf_tui.watch.queue_model import QueueRow
 from dqaf_tui.widgets.score_style import score_style
-from dqaf_tui.widgets.verdict_style import clip, failure_text, verdict_label
 
 COLUMNS = (("episode", "episode"), ("task", "task"), ("state", "state"), ("dur", "dur"),
            ("score", "score"), ("verdict", "verdict"), ("M/m", "errors"), ("decision", "decision"))

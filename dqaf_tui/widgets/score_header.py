@@ -1,7 +1,7 @@
 """The line at the top of an episode: score (coloured by band), verdict, error counts,
 the decision in force.
 
-The verdict reads as :mod:`dqaf_tui.widgets.verdict_style` words it: a take that
+The verdict reads as :mod:`dqaf_tui.verdict_style` words it: a take that
 cannot be judged shows no score and no counts, only "CANNOT BE JUDGED: REDO"; a
 passing take with major items "PASS, N things to fix" (the badge gives the major
 count). A provisional assessment (the take just ended, the models' final one is pending) is
@@ -19,8 +19,8 @@ from textual.widget import Widget
 
 from dqaf_tui.episode import EpisodeState
 from dqaf_tui.report import Assessment
+from dqaf_tui.verdict_style import failure_text, verdict_label
 from dqaf_tui.widgets.score_style import score_style
-from dqaf_tui.widgets.verdict_style import failure_text, verdict_label
 
 DECISION_STYLES = {"accept": "bold green", "redo": "bold magenta"}
 

@@ -24,10 +24,10 @@ from dqaf_tui.screens.episode import EpisodeScreen
 from dqaf_tui.screens.queue import QueueScreen
 from dqaf_tui.sources.unitree_json import read_unitree_episode
 from dqaf_tui.task import Task
+from dqaf_tui.verdict_style import VerdictLabel, clip, failure_text, verdict_label
 from dqaf_tui.widgets.evidence_table import EvidenceTable
 from dqaf_tui.widgets.feedback_panel import FeedbackPanel
 from dqaf_tui.widgets.queue_table import QueueTable
-from dqaf_tui.widgets.verdict_style import VerdictLabel, clip, failure_text, verdict_label
 
 SIZE = (120, 40)
 SAMPLE = Path(__file__).resolve().parents[2] / "sample_episodes" / "pick_can"
