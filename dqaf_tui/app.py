@@ -182,6 +182,8 @@ class DqafApp(App[int]):
                          backends=started.engine.backends_status)
         if self.operator != started.operator:  # named while the engine was being built
             self._recount()
+        if started.last_operator and isinstance(self.screen, OperatorPrompt):
+            self.screen.suggest(started.last_operator)
         self._broadcast(RowsChanged(frozenset(started.rows)))
         # What start-up built (Textual, the models, the rows) lives as long as the app:
         # out of the collector's full passes (dqaf_tui.runtime), until run_app returns.

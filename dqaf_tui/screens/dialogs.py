@@ -39,6 +39,18 @@ class OperatorPrompt(ModalScreen[str | None]):
             yield Input(placeholder="operator name", id="operator")
             yield Label(self.hint, classes="hint")
 
+    def suggest(self, name: str) -> None:
+        """Offer ``name`` (who decided last at this station) unless something has been
+        typed already: it stands in the box, selected, so enter takes it and typing
+        replaces it."""
+        box = self.query_one("#operator", Input)
+        if box.value:
+            return
+        box.value = name
+        box.select_all()
+        self.query_one(".hint", Label).update(
+            f"enter: {name} again · type another name · escape: go on without a name")
+
     def on_input_submitted(self, event: Input.Submitted) -> None:
         name = event.value.strip()
         if name:

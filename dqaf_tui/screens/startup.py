@@ -1,5 +1,5 @@
 """Starting the engine for the app, off the UI thread: the task, the engine, the rows
-already in its store and today's decision counts."""
+already in its store, today's decision counts and who decided last."""
 
 from __future__ import annotations
 
@@ -29,6 +29,8 @@ class Started:
     problems: list[str] = field(default_factory=list)
     operator: str | None = None
     """The operator ``counts`` are of."""
+    last_operator: str | None = None
+    """The operator of the store's latest decision (``Store.last_operator``)."""
 
 
 def task_summary(session: Session, root: Path) -> tuple[str, list[str]]:
@@ -67,4 +69,5 @@ def open_engine(factory: EngineFactory | None, root: Path, session: Session,
         factory = Engine
     engine = factory(root, session, state_dir=state_dir, on_event=on_event)
     return Started(engine, load_rows(engine.store), task, plan,
-                   decision_counts(engine.store, operator), problems, operator)
+                   decision_counts(engine.store, operator), problems, operator,
+                   engine.store.last_operator())

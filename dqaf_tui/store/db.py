@@ -381,6 +381,14 @@ class Store(Database):
             rows = conn.execute(f"{_DECISIONS} {where} ORDER BY d.id", params)
             return [DecisionRow.from_sql(row) for row in rows]
 
+    def last_operator(self) -> str | None:
+        """The operator of the latest decision written (an undo too), None before any:
+        who was at the station last, offered as the name at the next start."""
+        with self._read() as conn:
+            row = conn.execute("SELECT operator FROM decisions ORDER BY id DESC LIMIT 1"
+                               ).fetchone()
+        return row[0] if row is not None else None
+
     def current_decision(self, key: str) -> DecisionRow | None:
         """The decision in force for ``key`` (the log folded, see
         :mod:`dqaf_tui.store.decisions`), or None if undecided."""

@@ -63,6 +63,29 @@ async def test_the_first_decision_without_an_operator_asks_for_the_name(
         assert app.status.operator == "cy" and app.status.accepted == 1
 
 
+async def test_the_prompt_offers_who_decided_last_and_typing_replaces_it(
+        tmp_path: Path) -> None:
+    """A restart asks again, with the name of the station's latest decision in the box
+    and selected: enter takes it, typing another name replaces it."""
+    from dqaf_tui.store import Store
+
+    with Store.open(tmp_path / "state") as store:
+        store.upsert_episode("episode_0009", tmp_path / "recordings" / "episode_0009",
+                             "fp", "unitree_json")
+        store.record_decision("episode_0009", "redo", "bea")
+    for typed, expected in (("", "bea"), ("cy", "cy")):
+        app = make_app(tmp_path, operator=None, auto_open=False)
+        async with app.run_test(size=SIZE) as pilot:
+            await settle(pilot)
+            assert isinstance(app.screen, OperatorPrompt)
+            assert app.screen.query_one("#operator").value == "bea"
+            assert "enter: bea again" in str(app.screen.query_one(".hint").render())
+            await pilot.press(*typed, "enter")
+            await settle(pilot)
+            assert isinstance(app.screen, QueueScreen)
+            assert app.operator == expected and app.status.operator == expected
+
+
 async def test_ctrl_q_quits_from_the_operator_prompt(tmp_path: Path) -> None:
     app = make_app(tmp_path, operator=None)
     async with app.run_test(size=SIZE) as pilot:
