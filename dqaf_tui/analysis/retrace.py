@@ -60,8 +60,8 @@ fewer than 2 s of samples (or no finite arm column) gives ``[]``.
 2 L_max / r_min + 2`` (blocked Gram products), and the identity ``|y - x(p)|^2 = (1-w)
 |y - x_i|^2 + w |y - x_(i+1)|^2 - w (1-w) |x_(i+1) - x_i|^2`` (``i = floor(p)``, ``w =
 p - i``). For an integer turn row every stage-1 term lies at an offset from ``k`` that
-does not depend on ``k``: one column gather from a sliding view serves all turn rows,
-and cumulative sums give all back lengths at once. Stage 2 runs on the few candidates
+does not depend on ``k``: in the transposed band each term is one contiguous run for
+all turn rows, and cumulative sums give all back lengths at once. Stage 2 runs on the few candidates
 only (none on the clean real episodes, ~30 around an injected retrace). Measured (one
 core of a shared 2-CPU container, numpy, best of 30 runs): 1.7-3.2 ms for a 10-16 s real
 episode, 2.3-2.5 ms per 15 s clean and 2.8-3.1 ms per 15 s with a retrace in it; 13-15
@@ -210,26 +210,28 @@ class _WayBack:
 class _Layout:
     """What stage 1 gathers, the same for every trajectory of one configuration: per
     (speed, row) pair ``p`` (``R`` in all) the weights ``w``, ``v = 1 - w`` and ``wv = w
-    v`` (float32), the flat offsets from a turn row of its two terms ``cols`` (2, R: the
-    numerator's ``b[k + o, o - c]``, the denominator's ``b[k, -c]``) and of the term
-    between the past rows ``seg`` (R,); the cumulative-sum columns ``starts`` (S, 1)
-    and ``ends`` (S, L) that sum each speed's first ``cnt`` pairs; ``reach_s`` (S, L)
-    the rows ``L / r`` the way back takes."""
+    v`` (float32, as columns (R, 1)); where each term lies from a turn row ``k`` in the
+    band, as a lag (band column) and a row ahead of ``k`` in the padded band, for the
+    numerator's ``b[k + o, o - c]``, the denominator's ``b[k, -c]`` and the term between
+    the past rows ``b[k + c + 1, 1]`` (``lag`` and ``ahead``, (3, R)); the
+    cumulative-sum rows ``starts`` (S, 1) and ``ends`` (S, L) that sum each speed's
+    first ``cnt`` pairs; ``reach_s`` (S, L) the rows ``L / r`` the way back takes, and
+    its least value ``reach_min``."""
 
     w: np.ndarray
     v: np.ndarray
     wv: np.ndarray
-    cols: np.ndarray
-    seg: np.ndarray
+    lag: np.ndarray
+    ahead: np.ndarray
     starts: np.ndarray
     ends: np.ndarray
     reach_s: np.ndarray
-    span: int
+    reach_min: float
 
 
 @lru_cache(maxsize=8)
-def _layout(speeds: tuple[float, ...], lens: tuple[int, ...], step: int, width: int,
-            pad: int) -> _Layout:
+def _layout(speeds: tuple[float, ...], lens: tuple[int, ...], step: int, pad: int,
+            ) -> _Layout:
     sp, ln = np.asarray(speeds), np.asarray(lens)
     l_max = int(ln[-1])
     counts = [int(l_max / (r * step) + 1e-9) for r in sp]
@@ -238,14 +240,14 @@ def _layout(speeds: tuple[float, ...], lens: tuple[int, ...], step: int, width: 
     starts = np.concatenate([[0], np.cumsum(counts)])[:-1, None]
     c = np.floor(-rr * oo + 1e-9).astype(np.int64)
     w64 = -rr * oo - c
-    fut = (pad + oo) * width + (oo - c)         # b[k + o, o - c]: future row to past row
-    turn = pad * width - c                      # b[k, -c]: turn row to past row
-    seg = (pad + c + 1) * width + 1             # b[k + c + 1, 1]: between the past rows
-    w, v = w64.astype(np.float32), (1.0 - w64).astype(np.float32)
+    lag = np.stack([oo - c, -c, np.ones_like(c)])         # numerator, denominator, between
+    ahead = np.stack([pad + oo, np.full_like(c, pad), pad + c + 1])
+    w, v = w64.astype(np.float32)[:, None], (1.0 - w64).astype(np.float32)[:, None]
     cnt = np.floor(ln[None, :] / (sp[:, None] * step) + 1e-9).astype(np.int64)
-    out = _Layout(w, v, w * v, np.stack([fut, turn]), seg, starts, starts + cnt,
-                  ln[None, :] / sp[:, None], int(fut.max()) + 1)
-    for a in (out.w, out.v, out.wv, out.cols, out.seg, out.starts, out.ends, out.reach_s):
+    reach_s = ln[None, :] / sp[:, None]
+    out = _Layout(w, v, w * v, lag, ahead, starts, starts + cnt, reach_s,
+                  float(reach_s.min()))
+    for a in (out.w, out.v, out.wv, out.lag, out.ahead, out.starts, out.ends, out.reach_s):
         a.setflags(write=False)
     return out
 
@@ -256,37 +258,46 @@ def _way_back(bp: np.ndarray, pad: int, n_rows: int, lens: np.ndarray,
 
     ``bp`` is the band with ``pad`` zero rows in front (and enough behind). For an
     integer turn row ``k`` the rows compared, ``k + o`` and ``k + c`` with ``c =
-    floor(-r o)``, lie at offsets from ``k`` that do not depend on ``k``: each gather is
-    one column selection of a sliding view of the flattened band, ``view[k, off] =
-    flat[k W + off]``, every (speed, row) pair a column (:class:`_Layout`); the
-    numerator's and the denominator's terms are gathered and summed together.
+    floor(-r o)``, lie at offsets from ``k`` that do not depend on ``k``: in the
+    transposed band ``bt[j, a] = b[a, j]`` (float32) the term of a (speed, row) pair for
+    the turn rows ``k0..k1`` is one contiguous run of a band column, so each gather takes
+    whole runs (:class:`_Layout`, the pairs along the rows of the result and the turn
+    rows along its columns); the numerator's and the denominator's terms are gathered
+    and summed together. Turn rows where no way back fits before the recording's end
+    (``k + L / r > K - 1`` for every ``L`` and ``r``) are left out: they have none.
     """
-    width = bp.shape[1]
     l_max = int(lens[-1])
-    lay = _layout(tuple(speeds.tolist()), tuple(lens.tolist()), step, width, pad)
+    lay = _layout(tuple(speeds.tolist()), tuple(lens.tolist()), step, pad)
     ks = np.arange(int(lens[0]), n_rows - 1)
-    flat = bp.astype(np.float32).ravel()
-    view = sliding_window_view(flat, lay.span)[::width][ks[0]:ks[-1] + 1]
-    between = lay.wv * view[:, lay.seg]
-    e2 = lay.v * view[:, lay.cols]                                              # (T, 2, R)
-    e2 += lay.w * view[:, lay.cols - 1]
-    e2 -= between[:, None, :]
-    acc = np.zeros((len(ks), 2, e2.shape[2] + 1), dtype=np.float32)
-    np.cumsum(np.maximum(e2, 0.0, out=e2), axis=2, out=acc[:, :, 1:])
-    sums = acc[:, :, lay.ends] - acc[:, :, lay.starts]                       # (T, 2, S, L)
-    kk = ks[:, None, None]
-    fits = (kk >= lens[None, None, :]) & (kk + lay.reach_s <= n_rows - 1)
+    ks = ks[ks + lay.reach_min <= n_rows - 1]
+    n_len = len(lens)
+    if len(ks) == 0:
+        empty = np.zeros((0, n_len))
+        return _WayBack(ks, empty, empty, empty, empty)
+    rows = bp.shape[0]
+    bt = np.ascontiguousarray(bp.T, dtype=np.float32)
+    runs = sliding_window_view(bt.ravel(), len(ks))     # runs[i] = bt.flat[i:i + T]
+    at = lay.lag * rows + lay.ahead + int(ks[0])        # (3, R): the start of each run
+    between = lay.wv * runs[at[2]]                                              # (R, T)
+    e2 = lay.v * runs[at[:2]]                                                # (2, R, T)
+    e2 += lay.w * runs[at[:2] - rows]                   # lag - 1: the column before
+    e2 -= between[None]
+    acc = np.zeros((2, e2.shape[1] + 1, len(ks)), dtype=np.float32)
+    np.cumsum(np.maximum(e2, 0.0, out=e2), axis=1, out=acc[:, 1:])
+    sums = acc[:, lay.ends] - acc[:, lay.starts]                           # (2, S, L, T)
+    kk = ks[None, None, :]
+    fits = (kk >= lens[None, :, None]) & (kk + lay.reach_s[:, :, None] <= n_rows - 1)
     with np.errstate(divide="ignore", invalid="ignore"):
-        rho2 = np.where(fits & (sums[:, 1] > 0.0), sums[:, 0] / sums[:, 1], np.inf)
-    best = np.argmin(rho2, axis=1)                                               # (T, L)
-    rho = np.sqrt(np.take_along_axis(rho2, best[:, None], axis=1)[:, 0])
+        rho2 = np.where(fits & (sums[1] > 0.0), sums[0] / sums[1], np.inf)     # (S, L, T)
+    best = np.argmin(rho2, axis=0)                                               # (L, T)
+    rho = np.sqrt(np.take_along_axis(rho2, best[None], axis=0)[0])
     back = bp[pad + ks[0]:pad + ks[-1] + 1, :l_max + 1]                         # b[k, j]
     reach = np.sqrt(np.maximum.accumulate(back, axis=1))[:, lens]
     arc = np.concatenate([[0.0], np.cumsum(np.sqrt(bp[pad + 1:pad + n_rows, 1]))])
     path = arc[ks][:, None] - arc[ks[:, None] - np.minimum(lens[None, :], ks[:, None])]
     with np.errstate(divide="ignore", invalid="ignore"):
         winding = np.where(reach > 0.0, path / reach, np.inf)
-    return _WayBack(ks, speeds[best], rho, reach, winding)
+    return _WayBack(ks, speeds[best.T], rho.T, reach, winding)
 
 
 def _candidates(wb: _WayBack, cfg: RetraceConfig) -> tuple[np.ndarray, np.ndarray]:
