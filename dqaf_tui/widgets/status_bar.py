@@ -1,4 +1,6 @@
-"""The status line: watched folder, task, operator, backends, today's decisions, live.
+"""The status line: the take being recorded, the operator and their decisions today
+("ana · today ✓3 ↻1": 3 accepted, 1 redo; with no operator named, the station's), the
+task, the watched folder and the backends.
 
 It follows the app's ``status`` reactive (a :class:`StatusInfo`), so every screen's bar
 shows the same thing without the screens passing it around.
@@ -35,10 +37,10 @@ def status_text(info: StatusInfo) -> Text:
     text = Text(no_wrap=True, overflow="ellipsis")
     if info.live:
         text.append(f" ● {info.live} ", style="bold white on dark_red")
+    text.append(f" {info.operator or 'no operator'}", style="bold")
+    text.append(" · today", style="dim")
     text.append(f" ✓{info.accepted}", style="bold green")
-    text.append(f" ↻{info.redo} ", style="bold magenta")
-    text.append("│ ", style="dim")
-    text.append(info.operator or "no operator", style="bold")
+    text.append(f" ↻{info.redo}", style="bold magenta")
     text.append(" │ ", style="dim")
     text.append(info.task or "task?")
     text.append(" │ ", style="dim")

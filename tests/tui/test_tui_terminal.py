@@ -174,7 +174,7 @@ def test_watch_settles_into_a_clean_screen(tmp_path: Path, size: tuple[int, int]
             columns += ["task", "M/m"]
         for column in columns:
             assert column in header.split(), header
-        assert status.split()[:4] == ["✓0", "↻0", "│", "demo"], status
+        assert status.split()[:6] == ["demo", "·", "today", "✓0", "↻0", "│"], status
         assert "kinematic (models off)" in status, status
         assert footer.split()[:4] == ["⏎", "Open", "a", "Accept"], footer
         assert "Quit" in footer and "f1 Help" in footer, footer
