@@ -49,7 +49,7 @@ class OperatorPrompt(ModalScreen[str | None]):
         box.value = name
         box.select_all()
         self.query_one(".hint", Label).update(
-            f"enter: {name} again · type another name · escape: go on without a name")
+            f"enter: {name} again · type to change it · escape: no name")
 
     def on_input_submitted(self, event: Input.Submitted) -> None:
         name = event.value.strip()
