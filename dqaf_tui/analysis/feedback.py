@@ -25,10 +25,14 @@ The deterministic writer, also the fallback for invalid model-written items. Con
   give no item, except a lead-out of ``LONG_LEAD_OUT_S`` (3 s) or more: one minor
   coaching line after the rest ("stop the recording when the arm is back at rest"),
   never a redo.
-- Positive summary: when the evidence holds nothing but idle ends, the first item has
-  ``evidence == []``, severity ``minor``, subtask ``None`` and the whole episode as its
-  window (it names the trim when there is one); a long lead-out's line may follow. It
-  is the only item allowed to cite nothing (``feedback_validation``).
+- Positive summary: when nothing is over a threshold (:func:`within_limits`: idle ends
+  and near-threshold risks only), the first item has ``evidence == []``, severity
+  ``minor``, subtask ``None`` and the whole episode as its window; it names the trim
+  when there is one and says how many metrics came close to their limit. The near
+  risks (worded as a margin: "smooth enough, but only just") and a long lead-out's line
+  may follow. It is the only item allowed to cite nothing (``feedback_validation``).
+- Numbers: a value and its threshold get as many decimals as it takes not to read the
+  same ("13.12 (limit 13.1)", never "13.1 (limit 13.1)").
 """
 
 from __future__ import annotations
@@ -101,9 +105,20 @@ class _Ctx:
         """The threshold clause: `` (limit X)``, or ``, close to the limit of X``."""
         return f", close to the limit of {thr}" if self.near else f" (limit {thr})"
 
+    def pair(self, nd: int = 1, pct: bool = False, unit: str = "") -> str:
+        """The value and its threshold clause, with as many decimals (up to ``nd + 2``)
+        as it takes for two different numbers not to read the same (13.12 against 13.1,
+        not "13.1 (limit 13.1)")."""
+        value, thr = self.e.value, self.e.threshold
+        fmt = _pct_n if pct else _num
+        for k in range(nd, nd + 3):
+            if value is None or thr is None or value == thr or fmt(value, k) != fmt(thr, k):
+                break
+        return f"{fmt(value, k)}{unit}{self.vs(fmt(thr, k))}"
 
-def _pct(x: float | None) -> str:
-    return "?" if x is None else f"{100 * x:.0f} %"
+
+def _pct_n(x: float | None, nd: int = 0) -> str:
+    return "?" if x is None else f"{100 * x:.{nd}f} %"
 
 
 def _num(x: float | None, nd: int = 1) -> str:
@@ -116,7 +131,7 @@ def _pick(kind: str, options: dict[str, str]) -> str:
 
 def _saturation(c: _Ctx) -> tuple[str, str]:
     what = (f"{c.when}{c.during} the arm commands were at a joint limit "
-            f"{_pct(c.e.value)} of the time{c.vs(_pct(c.e.threshold))}.")
+            f"{c.pair(0, pct=True, unit=' of the time')}.")
     return what, _pick(c.kind, {
         "reach": f"Reach {c.obj} without stretching the arm: step the robot closer or start "
                  "from a more central posture, so no joint has to go to its stop.",
@@ -131,8 +146,10 @@ def _saturation(c: _Ctx) -> tuple[str, str]:
 
 
 def _ldlj(c: _Ctx) -> tuple[str, str]:
-    what = (f"{c.when}{c.during} the arm motion was jerky: smoothness score (LDLJ, larger "
-            f"is jerkier) {_num(c.e.value)}{c.vs(_num(c.e.threshold))}.")
+    how = ("the arm motion was smooth enough, but only just" if c.near
+           else "the arm motion was jerky")
+    what = (f"{c.when}{c.during} {how}: jerkiness score (LDLJ, higher is jerkier) "
+            f"{c.pair()}.")
     return what, _pick(c.kind, {
         "reach": f"Reach for {c.obj} in one steady movement: speed up gently, keep an even "
                  "speed and slow down as you arrive, instead of correcting in small jolts.",
@@ -149,7 +166,7 @@ def _chatter(c: _Ctx) -> tuple[str, str]:
     n = round((c.e.value or 0.0) * max(c.e.t_end - c.e.t_start, 0.0))
     count = f"{n} times, " if n >= 2 else ""
     what = (f"{c.when}{c.during} the hand switched between open and closed {count}"
-            f"{_num(c.e.value, 2)} per second{c.vs(_num(c.e.threshold, 2))}.")
+            f"{c.pair(2, unit=' per second')}.")
     return what, _pick(c.kind, {
         "grasp": f"Close the hand once, fully, when the fingers surround {c.obj}; wait for "
                  "the grip before lifting.",
@@ -165,7 +182,7 @@ def _chatter(c: _Ctx) -> tuple[str, str]:
 
 def _static(c: _Ctx) -> tuple[str, str]:
     what = (f"{c.when}{c.during} the arms stood still "
-            f"{_pct(c.e.value)} of the time{c.vs(_pct(c.e.threshold))}.")
+            f"{c.pair(0, pct=True, unit=' of the time')}.")
     return what, _pick(c.kind, {
         "reach": f"Start moving toward {c.obj} without waiting; plan the path before you "
                  "start.",
@@ -281,6 +298,12 @@ def _closeness(e: Evidence) -> float:
     return -abs(e.threshold - e.value) / max(abs(e.threshold), 1e-9)
 
 
+def within_limits(evidence: Sequence[Evidence]) -> bool:
+    """Nothing over a threshold: every evidence item an idle end (``info``) or a
+    near-threshold risk (``near``). Such a take gets the positive summary first."""
+    return all(e.status in ("info", "near") for e in evidence)
+
+
 class TemplateFeedback:
     """The deterministic feedback writer (module docstring)."""
 
@@ -297,9 +320,12 @@ class TemplateFeedback:
         groups = self.groups(assessment.evidence)
         coaching = [[e] for e in assessment.evidence if e.metric == "idle_lead_out"
                     and (e.value or 0.0) >= LONG_LEAD_OUT_S]
+        if not within_limits(assessment.evidence):
+            return [self.item(g, assessment, task, used)
+                    for g in (groups + coaching)[:self.max_items]]
         items = [self.item(g, assessment, task, used)
-                 for g in (groups + coaching)[:self.max_items]]
-        return items if groups else [self.summary(assessment, task), *items]
+                 for g in (groups + coaching)[:self.max_items - 1]]
+        return [self.summary(assessment, task, len(groups)), *items]
 
     @staticmethod
     def groups(evidence: Sequence[Evidence]) -> list[list[Evidence]]:
@@ -343,11 +369,15 @@ class TemplateFeedback:
                                     for x in group) else "minor")
 
     @staticmethod
-    def summary(a: Assessment, task: Task) -> FeedbackItem:
-        """The positive summary (no evidence but idle ends)."""
+    def summary(a: Assessment, task: Task, close: int = 0) -> FeedbackItem:
+        """The positive summary (nothing over a threshold: idle ends and ``close``
+        near-threshold risks at most)."""
         done = " and the plan was completed" if a.plan_completed else ""
         what = (f"No problems found: every metric stayed within its threshold{done} "
                 f"({a.episode.duration_s:.1f} s, quality {a.quality.score:.1f} of 10).")
+        if close:
+            what += (f" {'One came' if close == 1 else f'{close} came'} close to its "
+                     "limit: a margin to keep, below.")
         trim = a.trim
         if trim is not None and (trim.cut_start_s > 0 or trim.cut_end_s > 0):
             what += (f" For training, {trim.cut_start_s:.1f} s of idle lead-in and "

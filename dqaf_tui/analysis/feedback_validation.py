@@ -6,7 +6,8 @@ evidence and feedback"):
 - ``what`` and ``change`` are non-empty;
 - every cited evidence id exists in ``assessment.evidence``, and the item cites at least
   one, unless it is the positive summary: an item citing nothing is allowed only when
-  the assessment has no evidence but idle ends (status ``info``);
+  nothing is over a threshold (``feedback.within_limits``: the evidence holds idle ends,
+  status ``info``, and near-threshold risks, ``near``, at most);
 - its window is ordered (``t_start <= t_end``), finite and inside ``[0, duration]`` within
   ``tolerance`` seconds, and, when it cites evidence, overlaps the cited evidence windows
   (within ``overlap_slack`` seconds: an item about 30 s citing an event at 10 s is wrong);
@@ -14,7 +15,7 @@ evidence and feedback"):
 
 The list is valid when each item is and there are at most ``max_items`` items and no
 more items than the evidence supports (:func:`item_limit`: one per evidence item, plus
-the summary when only idle ends were found).
+the summary when nothing is over a threshold).
 
 :func:`repair_feedback` keeps the valid items and replaces each invalid one by the
 fallback writer's item for the same evidence (the first unused fallback item citing one
@@ -29,7 +30,7 @@ import math
 from collections.abc import Sequence
 
 from dqaf_tui.analysis.backends import FeedbackWriter
-from dqaf_tui.analysis.feedback import MAX_ITEMS
+from dqaf_tui.analysis.feedback import MAX_ITEMS, within_limits
 from dqaf_tui.report import Assessment, FeedbackItem
 from dqaf_tui.task import Task
 
@@ -40,10 +41,10 @@ OVERLAP_SLACK_S = 1.0
 
 def item_limit(assessment: Assessment, max_items: int) -> int:
     """Most items the evidence supports: one per item, one more for the positive
-    summary when every item is an idle end (``info``), at least 1, at most
-    ``max_items``."""
+    summary when nothing is over a threshold (:func:`within_limits`), at least 1, at
+    most ``max_items``."""
     ev = assessment.evidence
-    summary = 1 if all(e.status == "info" for e in ev) else 0
+    summary = 1 if within_limits(ev) else 0
     return min(max_items, max(1, len(ev) + summary if ev else 1))
 
 def item_problems(item: FeedbackItem, assessment: Assessment, index: int = 1,
@@ -59,9 +60,9 @@ def item_problems(item: FeedbackItem, assessment: Assessment, index: int = 1,
     known = assessment.evidence_by_id()
     unknown = [i for i in item.evidence if i not in known]
     out += [f"{name} cites unknown evidence id {i!r}" for i in unknown]
-    if not item.evidence and any(e.status != "info" for e in assessment.evidence):
-        out.append(f"{name} cites no evidence (only a summary of an episode without "
-                   "evidence may)")
+    if not item.evidence and not within_limits(assessment.evidence):
+        out.append(f"{name} cites no evidence (only the summary of an episode with "
+                   "nothing over a threshold may)")
     w, dur = item.where, assessment.episode.duration_s
     if not (math.isfinite(w.t_start) and math.isfinite(w.t_end)):
         out.append(f"{name} has a non-finite time window")

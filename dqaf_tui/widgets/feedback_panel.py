@@ -3,9 +3,9 @@
 Each item is a short block, major items first, with the evidence ids it cites so the
 operator can find them in the evidence table. An item whose evidence only came close to
 its thresholds is marked ``near`` (a margin to keep), not ``minor``: the header's minor
-count counts the items over their threshold. A provisional assessment (the models'
-final one is pending) says so first. A take that could not be assessed shows the error
-instead, and that it can be marked for redo.
+count counts the items over their threshold; the positive summary is marked ``ok``. A
+provisional assessment (the models' final one is pending) says so first. A take that
+could not be assessed shows the error instead, and that it can be marked for redo.
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ from dqaf_tui.report import Assessment, FeedbackItem
 from dqaf_tui.widgets.wrapped_text import WrappedText
 
 _MARK = {"major": ("MAJOR", "bold white on red"), "minor": ("minor", "black on yellow"),
-         "near": ("near", "black on grey70")}
+         "near": ("near", "black on grey70"), "ok": ("ok", "black on green")}
 
 
 def _where(item: FeedbackItem, plan: list[str]) -> str:
@@ -32,9 +32,10 @@ def _where(item: FeedbackItem, plan: list[str]) -> str:
 def feedback_block(item: FeedbackItem, plan: list[str],
                    near: frozenset[str] = frozenset()) -> Text:
     """One item; ``near``: the ids of the evidence that only came close to a threshold
-    (an item citing only those is marked ``near``)."""
+    (an item citing only those is marked ``near``). The positive summary, the one item
+    that cites nothing (``feedback_validation``), is marked ``ok``."""
     close = item.severity == "minor" and bool(item.evidence) and set(item.evidence) <= near
-    label, style = _MARK["near" if close else item.severity]
+    label, style = _MARK["ok" if not item.evidence else "near" if close else item.severity]
     text = Text()
     text.append(f" {label} ", style=style)
     text.append(" ")

@@ -67,6 +67,8 @@ def test_a_feedback_item_on_near_evidence_reads_near_not_minor() -> None:
                         severity="minor")
     assert feedback_block(item, []).plain.startswith(" minor ")
     assert feedback_block(item, [], frozenset({"E2"})).plain.startswith(" near ")
+    summary = item.model_copy(update={"what": "No problems found", "evidence": []})
+    assert feedback_block(summary, []).plain.startswith(" ok "), "a summary is no fault"
     mixed = item.model_copy(update={"evidence": ["E2", "E3"]})
     assert feedback_block(mixed, [], frozenset({"E2"})).plain.startswith(" minor ")
     major = item.model_copy(update={"severity": "major"})

@@ -97,13 +97,29 @@ def test_major_items_come_before_minor_ones_whatever_their_tier() -> None:
 
 def test_near_risks_come_last_one_item_per_metric() -> None:
     a = assessment([e for e in mixed() if e.status == "near"])
-    items = TemplateFeedback().write(a, TASK)
+    summary, *items = TemplateFeedback().write(a, TASK)
+    # nothing is over a threshold: the positive summary comes first and says so
+    assert summary.evidence == [] and summary.what.startswith("No problems found")
+    assert "2 came close to its limit" in summary.what
     # ldlj: 9.5 vs 10 (5 % below) is its closest (7.5 vs 8 is 6 %), and closer than
     # saturation 0.05 vs 0.056 (11 %)
     assert [i.evidence for i in items] == [["E7"], ["E5"]]
     assert (items[0].where.t_start, items[0].where.t_end) == (12.5, 15.0)
-    assert all(i.severity == "minor" for i in items)
+    assert all(i.severity == "minor" for i in [summary, *items])
     assert "close to the limit" in items[0].what and items[0].change.startswith("To keep")
+    assert "jerky" not in items[0].what and "smooth enough, but only just" in items[0].what
+    assert validate_feedback([summary, *items], a) == []
+
+
+def test_a_value_and_its_limit_never_read_the_same() -> None:
+    """13.116 against 13.1 is over the limit: the text must not say "13.1 (limit
+    13.1)"; 13.08, close below it, must not read "13.1, close to the limit of 13.1"."""
+    over, close = (TemplateFeedback().write(assessment([ev("E1", "ldlj", 5.0, 7.5, 3, v,
+                                                           13.1, *status)]), TASK)
+                   for v, status in ((13.116, ("exceed", "minor")),
+                                     (13.08, ("near", "minor"))))
+    assert "13.12 (limit 13.10)" in over[0].what, over[0].what
+    assert "13.08, close to the limit of 13.10" in close[1].what, close[1].what
 
 
 def test_at_most_five_items() -> None:

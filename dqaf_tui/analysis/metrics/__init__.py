@@ -182,6 +182,10 @@ def compute(inp: MetricInput, windows: Sequence[tuple[int, int]]) -> MetricValue
     return MetricValues(episode, per_window, evidence, notes)
 
 
+def _windows(n: int) -> str:
+    return f"{n} window" if n == 1 else f"{n} windows"
+
+
 def _no_smoothness_when_still(bounds: Sequence[tuple[int, int]],
                               per_window: dict[str, np.ndarray],
                               episode: dict[str, float | None],
@@ -214,8 +218,8 @@ def _no_smoothness_when_still(bounds: Sequence[tuple[int, int]],
         notes.append(f"ldlj: not judged over the episode: the arms were still "
                      f"{STILL_FOR_SMOOTHNESS:.0%} of the time or more")
     if hidden:
-        notes.append(f"ldlj: not judged in {hidden} windows where the arms were "
+        notes.append(f"ldlj: not judged in {_windows(hidden)} where the arms were "
                      f"still {STILL_FOR_SMOOTHNESS:.0%} of the time or more")
     if tremor:
-        notes.append(f"ldlj: judged in {tremor} windows where the arms held their place "
+        notes.append(f"ldlj: judged in {_windows(tremor)} where the arms held their place "
                      f"but oscillated (jerk over {TREMOR_FACTOR:g}x that of their motion)")
