@@ -22,6 +22,7 @@ Closure values are clipped to [0, 1].
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass, field
 from enum import StrEnum
 
@@ -49,6 +50,14 @@ class HandType(StrEnum):
     BRAINCO = "brainco"
     NONE = "none"
     GENERIC = "generic"
+
+
+def spoken_joint(name: str) -> str:
+    """A joint's name as words: ``kRightWristPitch`` -> ``right wrist pitch``,
+    ``left_elbow_joint`` -> ``left elbow joint``."""
+    base = name[1:] if len(name) > 1 and name[0] == "k" and name[1].isupper() else name
+    words = re.sub(r"(?<=[a-z0-9])(?=[A-Z])", " ", base).replace("_", " ").split()
+    return " ".join(w.lower() for w in words) or name
 
 
 @dataclass(frozen=True)

@@ -3,22 +3,30 @@
 - Each run of non-ok segments of a metric (``segments.runs``) becomes one telemetry
   evidence item spanning its segments' time window.
 - Every item is aligned to the semantic update nearest to its window's midpoint,
-  ``argmin_i |t_i - mid|`` (``method.md``), and carries that update's subtask.
+  ``argmin_i |t_i - mid|`` (``method.md``), and carries that update's subtask; a run
+  over several segments, to the midpoint of its worst segment (:func:`align`).
 - The idle ends (``idle_lead_in``, ``idle_lead_out``) are items of status ``info``:
   their duration in seconds, reported for curation and coaching, never an error. One
   shorter than ``MIN_IDLE_S`` is not worth a line and gives no item.
 - Ids are stable: items are sorted by (start time, kind, metric) and numbered
   ``E1, E2, ...``; the same assessment inputs always give the same ids.
+- A saturation item's detail names the joints that were at a limit in its window, in
+  words, with their seconds there, most first: ``...; at a limit: right wrist yaw
+  (2.4 s), right wrist pitch (2.3 s)`` (:func:`with_joints`; :func:`joints_of` reads it
+  back), so that the feedback can say which joint and what to do with it.
 """
 
 from __future__ import annotations
 
+import math
+import re
 from collections.abc import Sequence
 
 import numpy as np
 
 from dqaf_tui.analysis.segments import Run, Window
-from dqaf_tui.report import Evidence, SemanticUpdate, Trim
+from dqaf_tui.report import Evidence, Segment, SemanticUpdate, Trim
+from dqaf_tui.robots import spoken_joint
 
 #: Idle ends shorter than this (s) give no evidence item.
 MIN_IDLE_S = 0.5
@@ -39,6 +47,29 @@ def from_runs(runs: Sequence[Run], windows: Sequence[Window], theta: dict[str, f
             t_end=round(last.t_end, 3), source=source, detail=r.reason,
             segments=list(r.segments)))
     return out
+
+
+AT_LIMIT = "; at a limit: "
+
+
+def with_joints(item: Evidence, joints: Sequence[tuple[str, float]]) -> Evidence:
+    """``item`` with the joints at a limit (name, seconds) named in its detail (module
+    docstring); unchanged without any."""
+    if not joints:
+        return item
+    named = ", ".join(f"{spoken_joint(name)} ({sec:.1f} s)" for name, sec in joints)
+    return item.model_copy(update={"detail": f"{item.detail}{AT_LIMIT}{named}"})
+
+
+def joints_of(detail: str) -> list[tuple[str, float]]:
+    """The joints (in words, seconds) :func:`with_joints` named in ``detail``; [] when
+    it names none."""
+    _, found, named = detail.partition(AT_LIMIT)
+    return [(m.group(1).strip(), float(m.group(2))) for m in _JOINT.finditer(named)] \
+        if found else []
+
+
+_JOINT = re.compile(r"([^,()]+?) \((\d+(?:\.\d+)?) s\)")
 
 
 def trim_of(lead_in_s: float, lead_out_s: float) -> Trim:
@@ -67,9 +98,13 @@ def idle_ends(trim: Trim, duration: float) -> list[Evidence]:
     return out
 
 
-def align(items: Sequence[Evidence], trace: Sequence[SemanticUpdate]) -> list[Evidence]:
-    """Copy of ``items`` with ``subtask`` from the update nearest each window's midpoint
-    (items that already name a subtask keep it)."""
+def align(items: Sequence[Evidence], trace: Sequence[SemanticUpdate],
+          segments: Sequence[Segment] = ()) -> list[Evidence]:
+    """Copy of ``items`` with ``subtask`` from the update nearest each item's time
+    (items that already name a subtask keep it). The time is the window's midpoint; for
+    a telemetry run over several ``segments``, the midpoint of its worst one (the
+    largest value of its metric: every metric is worse higher), so that a 5 s run
+    whose violation lies in its first half is named after the step it happened in."""
     if not trace:
         return list(items)
     ts = np.asarray([u.t for u in trace], dtype=np.float64)
@@ -78,9 +113,19 @@ def align(items: Sequence[Evidence], trace: Sequence[SemanticUpdate]) -> list[Ev
         if e.subtask is not None:
             out.append(e)
             continue
-        i = int(np.argmin(np.abs(ts - 0.5 * (e.t_start + e.t_end))))
+        i = int(np.argmin(np.abs(ts - _when(e, segments))))
         out.append(e.model_copy(update={"subtask": trace[i].subtask}))
     return out
+
+
+def _when(e: Evidence, segments: Sequence[Segment]) -> float:
+    """The time an item is aligned at (:func:`align`)."""
+    worst: tuple[float, float] | None = None
+    for k in e.segments if len(e.segments) > 1 else ():
+        value = segments[k].metrics.get(e.metric) if 0 <= k < len(segments) else None
+        if value is not None and math.isfinite(value) and (worst is None or value > worst[0]):
+            worst = (value, 0.5 * (segments[k].t_start + segments[k].t_end))
+    return worst[1] if worst is not None else 0.5 * (e.t_start + e.t_end)
 
 
 def number(items: Sequence[Evidence]) -> list[Evidence]:

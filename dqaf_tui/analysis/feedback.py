@@ -41,6 +41,7 @@ import re
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
+from dqaf_tui.analysis.evidence import joints_of
 from dqaf_tui.analysis.metrics import texts_of
 from dqaf_tui.report import Assessment, Evidence, FeedbackItem, FeedbackWhere
 from dqaf_tui.task import Task
@@ -129,9 +130,39 @@ def _pick(kind: str, options: dict[str, str]) -> str:
     return options.get(kind, options["other"])  # advice for the kind of step
 
 
+_JOINT_ADVICE = {
+    "wrist": "Keep the robot's wrist off its stop: turn your own wrist back toward neutral "
+             "and angle the whole arm instead of twisting the wrist further.",
+    "elbow": "Keep the robot's elbow off its stop: do not straighten or fold your arm all "
+             "the way; move the robot closer to {obj} or further from it instead.",
+    "shoulder": "Keep the robot's shoulder off its stop: do not raise or swing your upper "
+                "arm that far; move the robot closer to {obj} instead.",
+}
+
+
+JOINT_TIME = " of the arm joints' time"
+
+
+def _joint_part(joints: Sequence[tuple[str, float]]) -> str | None:
+    """The body part every named joint belongs to (wrist, elbow, shoulder), if one."""
+    parts = {next((p for p in _JOINT_ADVICE if p in name), None) for name, _ in joints}
+    return parts.pop() if len(parts) == 1 else None
+
+
 def _saturation(c: _Ctx) -> tuple[str, str]:
-    what = (f"{c.when}{c.during} the arm commands were at a joint limit "
-            f"{c.pair(0, pct=True, unit=' of the time')}.")
+    joints = joints_of(c.e.detail)[:3]
+    if joints:
+        named = [f"the {name} ({sec:.1f} s)" for name, sec in joints]
+        listed = named[0] if len(named) == 1 else ", ".join(named[:-1]) + " and " + named[-1]
+        were = "was at its limit" if len(named) == 1 else "were at their limits"
+        what = (f"{c.when}{c.during} {listed} {were}: saturation "
+                f"{c.pair(0, pct=True, unit=JOINT_TIME)}.")
+        part = _joint_part(joints)
+        if part is not None:
+            return what, _JOINT_ADVICE[part].format(obj=c.obj)
+    else:
+        what = (f"{c.when}{c.during} the arm commands were at a joint limit "
+                f"{c.pair(0, pct=True, unit=' of the time')}.")
     return what, _pick(c.kind, {
         "reach": f"Reach {c.obj} without stretching the arm: step the robot closer or start "
                  "from a more central posture, so no joint has to go to its stop.",

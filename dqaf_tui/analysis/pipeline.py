@@ -40,6 +40,7 @@ from dqaf_tui.analysis.backends import (
 from dqaf_tui.analysis.completion import settle
 from dqaf_tui.analysis.feedback import TemplateFeedback
 from dqaf_tui.analysis.metrics import METRICS
+from dqaf_tui.analysis.metrics.saturation import joints_at_limits
 from dqaf_tui.analysis.regressions import fuse as fuse_regressions
 from dqaf_tui.analysis.retrace import Retrace, find_retraces
 from dqaf_tui.analysis.segments import runs, statuses
@@ -101,7 +102,13 @@ def _segments(meas: TelemetryMeasurement, th: ResolvedThresholds, nu: float
         vals = meas.segment_values(name)
         st = statuses(vals, lv.theta, nu)
         status_by_metric[name] = st
-        items += ev.from_runs(runs(name, vals, st, lv.theta, lv.spread), meas.windows, theta_seg)
+        found = ev.from_runs(runs(name, vals, st, lv.theta, lv.spread), meas.windows,
+                             theta_seg)
+        if name == "action_saturation":
+            found = [ev.with_joints(e, joints_at_limits(
+                meas.inp, meas.windows[e.segments[0]].start,
+                meas.windows[e.segments[-1]].stop)) for e in found]
+        items += found
     segments = []
     for w in meas.windows:
         segments.append(Segment(
@@ -237,7 +244,7 @@ def assess(episode: Episode, task: Task, backends: Backends | None = None,
     idle = ev.idle_ends(trim, episode.duration) if trim is not None else []
 
     unusable = _unusable(episode, meas)
-    items = ev.number(ev.align(tele_items + idle + sem_items + unusable, trace))
+    items = ev.number(ev.align(tele_items + idle + sem_items + unusable, trace, segments))
     errors = ErrorCounts(
         major=sum(1 for e in items if e.severity == "major" and e.status == "exceed"),
         minor=sum(1 for e in items if e.severity == "minor" and e.status == "exceed"))

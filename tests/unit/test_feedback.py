@@ -326,3 +326,38 @@ def test_a_cut_off_recording_is_not_blamed_on_the_operator() -> None:
     assert item.change.startswith("Redo the take.")
     assert "Carry on" not in item.change and "Do not stop halfway" not in item.change
     assert item.evidence == ["E1"] and item.severity == "major"
+
+
+def test_saturation_names_the_joints_at_their_limits_and_advises_on_them() -> None:
+    """The advice follows the joints the evidence names, not the kind of step: wrists
+    at their stops during a put-down are no reason to "bend the elbow"."""
+    from dqaf_tui.analysis.evidence import with_joints
+
+    wrists = with_joints(ev("E1", "action_saturation", 5.0, 10.0, 4, 0.116, 0.01),
+                         [("kRightWristYaw", 2.4), ("kRightWristPitch", 2.3)])
+    (item,) = TemplateFeedback().write(assessment([wrists]), TASK)
+    assert "the right wrist yaw (2.4 s) and the right wrist pitch (2.3 s) were at their " \
+           "limits" in item.what, item.what
+    assert "12 % of the arm joints' time (limit 1 %)" in item.what, item.what
+    assert "wrist" in item.change and "elbow" not in item.change, item.change
+    elbow = with_joints(ev("E1", "action_saturation", 5.0, 10.0, 4, 0.05, 0.01),
+                        [("kLeftElbow", 1.2)])
+    (item,) = TemplateFeedback().write(assessment([elbow]), TASK)
+    assert "the left elbow (1.2 s) was at its limit" in item.what, item.what
+    assert item.change.startswith("Keep the robot's elbow off its stop"), item.change
+    plain = ev("E1", "action_saturation", 5.0, 10.0, 4, 0.05, 0.01)  # an older report
+    (item,) = TemplateFeedback().write(assessment([plain]), TASK)
+    assert "were at a joint limit 5 % of the time (limit 1 %)" in item.what, item.what
+
+
+def test_the_sample_saturation_take_is_told_which_joints_and_what_to_do() -> None:
+    """``sample_episodes/pick_can/episode_0005`` pins two right wrist joints at their URDF
+    limits while lifting (``labels.csv``): its report names them and coaches the wrist."""
+    from sample_assessments import sample_assessment
+
+    a = sample_assessment("episode_0005")
+    (e,) = [e for e in a.evidence if e.metric == "action_saturation"]
+    assert "at a limit: right wrist" in e.detail, e.detail
+    (item,) = [f for f in a.feedback if e.id in f.evidence]
+    assert "right wrist" in item.what and "wrist" in item.change, item
+    assert "elbow" not in item.change, item.change

@@ -41,7 +41,8 @@ class Saturation:
     experts who never touch a limit do not make every brief contact a violation.
 
     Evidence: ``saturated`` (N,) bool, any valid dimension near a bound; ``fraction``
-    (N,) fraction of valid dimensions near a bound; scalar ``valid_dims``.
+    (N,) fraction of valid dimensions near a bound; scalar ``valid_dims``. Which joints
+    were at a limit in a window: :func:`joints_at_limits`.
     """
 
     name = "action_saturation"
@@ -59,19 +60,11 @@ class Saturation:
         n = inp.n
         ev = StepEvidence(self.name, {"saturated": np.zeros(n, dtype=bool),
                                       "fraction": np.zeros(n)}, excluded=list(inp.excluded))
-        lo, hi = inp.arm_lower, inp.arm_upper
-        known = np.isfinite(lo) & np.isfinite(hi) & (hi > lo)
         if n < 2:
             ev.scalars["valid_dims"] = 0.0
             ev.notes.append(f"{n} sample(s): saturation undefined")
             return ev
-        cmd = inp.arm_cmd
-        delta = inp.config.saturation_margin * np.where(known, hi - lo, 0.0)
-        with np.errstate(invalid="ignore"):
-            near = (cmd <= lo + delta) | (cmd >= hi - delta)
-        near &= known
-        constant = np.ptp(cmd, axis=0) < CONSTANT_TOL
-        valid = known & (~constant | near.all(axis=0))
+        known, near, valid = _at_bounds(inp)
         for j in np.flatnonzero(~known):
             ev.excluded.append(f"{inp.arm_names[j]}: no known position limits")
         for j in np.flatnonzero(known & ~valid):
@@ -90,3 +83,29 @@ class Saturation:
         if not ev.scalars.get("valid_dims") or stop <= start:
             return None
         return float(ev.arrays["fraction"][start:stop].mean())
+
+
+def _at_bounds(inp: MetricInput) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(known, near, valid)``: the arm dimensions with known bounds (d,), each sample's
+    dimensions within the margin of a bound (N, d), the valid dimensions ``V`` (d,)."""
+    lo, hi = inp.arm_lower, inp.arm_upper
+    known = np.isfinite(lo) & np.isfinite(hi) & (hi > lo)
+    cmd = inp.arm_cmd
+    delta = inp.config.saturation_margin * np.where(known, hi - lo, 0.0)
+    with np.errstate(invalid="ignore"):
+        near = (cmd <= lo + delta) | (cmd >= hi - delta)
+    near &= known
+    constant = np.ptp(cmd, axis=0) < CONSTANT_TOL if len(cmd) else np.ones(len(lo), bool)
+    return known, near, known & (~constant | near.all(axis=0))
+
+
+def joints_at_limits(inp: MetricInput, start: int, stop: int) -> list[tuple[str, float]]:
+    """The valid arm joints within the margin of a bound in samples ``[start, stop)``,
+    each with the seconds it spent there (samples / fps), most first (ties by name)."""
+    if inp.n < 2 or stop <= start:
+        return []
+    _known, near, valid = _at_bounds(inp)
+    counts = near[start:stop].sum(axis=0)
+    out = [(inp.arm_names[j], float(counts[j]) / inp.fps)
+           for j in np.flatnonzero(valid & (counts > 0))]
+    return sorted(out, key=lambda js: (-js[1], js[0]))
