@@ -109,13 +109,15 @@ class _Ctx:
     def pair(self, nd: int = 1, pct: bool = False, unit: str = "") -> str:
         """The value and its threshold clause, with as many decimals (up to ``nd + 2``)
         as it takes for two different numbers not to read the same (13.12 against 13.1,
-        not "13.1 (limit 13.1)")."""
+        not "13.1 (limit 13.1)"). The value of a run over several segments is its worst
+        segment's, and says so ("100 % of the time in its worst segment")."""
         value, thr = self.e.value, self.e.threshold
         fmt = _pct_n if pct else _num
         for k in range(nd, nd + 3):
             if value is None or thr is None or value == thr or fmt(value, k) != fmt(thr, k):
                 break
-        return f"{fmt(value, k)}{unit}{self.vs(fmt(thr, k))}"
+        worst = " in its worst segment" if len(self.e.segments) > 1 else ""
+        return f"{fmt(value, k)}{unit}{worst}{self.vs(fmt(thr, k))}"
 
 
 def _pct_n(x: float | None, nd: int = 0) -> str:
@@ -437,15 +439,17 @@ def _sentences(text: str) -> list[str]:
 
 def coaching_tip(coaching: str, metric: str, step: str, used: set[str]) -> str:
     """The unused coaching sentence with most of the metric's keywords (a keyword is a
-    word or a phrase of whole words: ``MetricTexts``), ties broken by words of the step
-    ("" when none has a keyword); marks it used."""
+    word or a phrase of whole words: ``MetricTexts``; a phrase, being more specific,
+    counts its words), ties broken by words of the step ("" when none has a keyword);
+    marks it used."""
     keys = texts_of(metric).keywords
     steps = {w for w in re.findall(r"[a-z]+", step.lower()) if len(w) > 3}
     best, score = "", (0, 0)
     for s in _sentences(coaching):
         words = re.findall(r"[a-z]+", s.lower())
         text = f" {' '.join(words)} "
-        n = (sum(1 for k in keys if f" {k} " in text), len(steps & set(words)))
+        n = (sum(k.count(" ") + 1 for k in keys if f" {k} " in text),
+             len(steps & set(words)))
         if s not in used and n[0] > 0 and n > score:
             best, score = s, n
     if best:

@@ -1,7 +1,8 @@
 """The feedback: what went wrong, where (subtask and time window), and what to change.
 
-Each item is a short block, major items first, with the evidence ids it cites so the
-operator can find them in the evidence table. An item whose evidence only came close to
+Each item is a short block, major items first and otherwise in the writer's priority
+order, with the evidence ids it cites so the operator can find them in the evidence
+table. An item whose evidence only came close to
 its thresholds is marked ``near`` (a margin to keep), not ``minor``: the header's minor
 count counts the items over their threshold; the positive summary is marked ``ok``. A
 provisional assessment (the models' final one is pending) says so first. A take that
@@ -85,8 +86,9 @@ class FeedbackPanel(WrappedText):
             self.update(Text("no assessment yet", style="dim italic") if failure is None
                         else failure_block(failure))
             return
-        items = sorted(assessment.feedback, key=lambda f: (f.severity != "major",
-                                                           f.where.t_start))
+        # major first, each part in the writer's order (its priority: an anomaly such
+        # as a backtrack before a threshold violation), not by time
+        items = sorted(assessment.feedback, key=lambda f: f.severity != "major")
         head = [provisional_block(provisional)] if provisional else []
         if not items:
             self.update(Group(*head, Text("No feedback: nothing to change in this episode.",

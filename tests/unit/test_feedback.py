@@ -200,7 +200,7 @@ def test_an_unrelated_coaching_sentence_is_not_quoted() -> None:
     ("progress_drop", "Do not stop halfway"),
     ("stall", "Do not stop halfway"),
     ("incomplete", "Do not stop halfway"),
-    ("static_fraction", "Move in one smooth motion"),
+    ("static_fraction", "Do not stop halfway"),
     ("ldlj", "Move in one smooth motion"),
     ("gripper_chatter", "Close the hand once"),
     ("action_saturation", "If the arm stops following you"),
