@@ -192,6 +192,7 @@ def read_lerobot(path: Path) -> Episode:
 def test_every_metric_is_finite_on_the_real_episodes(real_data_dir: Path) -> None:
     files = sorted((real_data_dir / "data").glob("chunk-*/episode_*.parquet"))
     assert len(files) == 12
+    idle_windows = 0
     for f in files:
         ep = read_lerobot(f)
         inp = MetricInput.from_episode(ep, MetricConfig())
@@ -201,11 +202,16 @@ def test_every_metric_is_finite_on_the_real_episodes(real_data_dir: Path) -> Non
             v = vals.episode[name]
             assert v is not None and math.isfinite(v), (f.name, name)
             w = vals.windows[name][:-1]
-            if name == "ldlj":  # not judged where the arms are still (registry rule)
-                held = vals.evidence["static_fraction"].arrays["still"]
+            if name == "ldlj":  # not judged where the arms are still (registry rule):
+                static = vals.evidence["static_fraction"].arrays  # idle ends hold
+                held = static["still"] | ~static["active"]
                 still = np.array([held[a:b].mean() >= STILL_FOR_SMOOTHNESS
                                   for a, b in windows[:-1]])
                 assert np.isfinite(w[~still]).all() and np.isnan(w[still]).all(), f.name
+                idle = np.array([(~static["active"][a:b]).mean() >= STILL_FOR_SMOOTHNESS
+                                 for a, b in windows[:-1]])
+                assert np.isnan(w[idle]).all(), f"{f.name}: an idle end judged as jerky"
+                idle_windows += int(idle.sum())
             else:
                 assert np.isfinite(w).all(), (f.name, name)
         # Clean demonstrations: no limit contact, one grasp and release or so of
@@ -214,6 +220,7 @@ def test_every_metric_is_finite_on_the_real_episodes(real_data_dir: Path) -> Non
         assert 0.05 < vals.episode["gripper_chatter"] < 0.35
         assert vals.evidence["gripper_chatter"].arrays["state_left_hand"].max() == 0
         assert vals.episode["static_fraction"] == 0.0
+    assert idle_windows >= 1, "the real takes' idle lead-ins fill whole windows"
 
 
 def test_registration_checks_what_the_program_reads_from_a_metric() -> None:

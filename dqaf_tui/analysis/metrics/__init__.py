@@ -22,7 +22,9 @@ metric ever returns NaN or inf as a value.
 
 One rule joins two metrics: LDLJ is undefined in a window where the arms are still
 ``STILL_FOR_SMOOTHNESS`` (80 %) of the time or more (every still step counts here,
-idle ends included: ``still`` of the static fraction's evidence). The jerk of a held
+``still`` of the static fraction's evidence, and every step of the idle ends, which
+have no deliberate motion by definition, even where tracking drift lifts a step's
+speed over the still threshold). The jerk of a held
 pose is the jerk of tracking noise (an idle real G1 arm scores about as high as
 tremor), so a stall or an idle end would be reported as jerky motion; it is the static
 fraction's to report. Except where the arm oscillates in place: when the median squared
@@ -199,12 +201,13 @@ def _no_smoothness_when_still(bounds: Sequence[tuple[int, int]],
     still, jerk = static.arrays["still"], ldlj.arrays["jerk_sq"]
     moving = jerk[~still]
     ref = float(np.median(moving if moving.size else jerk))
+    held_all = still | ~static.arrays["active"]  # an idle end holds, whatever its drift
     values = per_window["ldlj"]
     hidden = tremor = 0
     for j, (a, b) in enumerate(bounds):
         if b <= a or not np.isfinite(values[j]):
             continue
-        held = still[a:b]
+        held = held_all[a:b]
         if held.mean() < STILL_FOR_SMOOTHNESS:
             continue
         if float(np.median(jerk[a:b][held])) > TREMOR_FACTOR * ref:
