@@ -100,6 +100,23 @@ def trace_title(a: Assessment) -> str:
     return " · ".join(p for p in ("Semantic progress", source, done) if p)
 
 
+METRICS_TITLE = "Telemetry per segment (left: whole take, value / threshold)"
+
+
+def metrics_title(a: Assessment | None) -> str:
+    """The telemetry rows' title, with where the thresholds come from first (a take
+    judged against the robot's defaults says so: its limits are no expert's), then how
+    to read the rows."""
+    th = a.thresholds if a is not None else None
+    if th is None:
+        return METRICS_TITLE
+    source = {"calibrated": f"{th.n_experts} experts' limits" if th.n_experts
+              else "calibrated limits",
+              "uncalibrated": "default limits: not calibrated",
+              "manual": "the task file's limits"}[th.source]
+    return f"Telemetry per segment · {source} (left: whole take, value / threshold)"
+
+
 class EpisodeScreen(Screen[None]):
     """One episode's assessment (see module docstring)."""
 
@@ -163,8 +180,7 @@ class EpisodeScreen(Screen[None]):
 
     def _titles(self) -> None:
         self.query_one("#feedback-box").border_title = "Feedback"
-        self.query_one("#metrics").border_title = \
-            "Telemetry per segment (left: whole take, value / threshold)"
+        self.query_one("#metrics").border_title = METRICS_TITLE
         self.query_one("#steps").border_title = "Telemetry per step"
         self.query_one("#evidence").border_title = "Evidence"
 
@@ -234,7 +250,9 @@ class EpisodeScreen(Screen[None]):
             trace.border_title = trace_title(a)
             trace.show([(u.t, u.progress) for u in a.semantic_trace], a.episode.duration_s,
                        a.plan, [u.t for u in a.semantic_trace if u.anomaly])
-        self.query_one(MetricRows).show(a)
+        rows = self.query_one(MetricRows)
+        rows.border_title = metrics_title(a)
+        rows.show(a)
         steps = self.query_one(TelemetryTraces)
         if a is None:
             steps.show_message("no assessment yet")

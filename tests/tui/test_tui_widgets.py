@@ -116,3 +116,20 @@ def test_frame_is_read_from_a_recorded_episode(tmp_path) -> None:
     assert frame.caption == "color_0 at 0.3 s"
     image, caption = frame_image(tmp_path / "episode_0001", 0.31)
     assert image is not None and image.size == (64, 48) and caption == frame.caption
+
+
+def test_the_telemetry_title_says_where_the_limits_come_from() -> None:
+    """Against the robot's defaults a take's limits are no expert's: the title says so
+    first, where an 80-column box still shows it."""
+    from dqaf_tui.report import ThresholdInfo
+    from dqaf_tui.screens.episode import metrics_title
+
+    a = make_assessment("e1")
+    titles = {src: metrics_title(a.model_copy(update={"thresholds": ThresholdInfo(
+        source=src, n_experts=n)})) for src, n in (("uncalibrated", 0), ("calibrated", 5),
+                                                   ("manual", 0))}
+    assert titles["uncalibrated"].startswith(
+        "Telemetry per segment · default limits: not calibrated"), titles
+    assert titles["calibrated"].startswith("Telemetry per segment · 5 experts' limits")
+    assert titles["manual"].startswith("Telemetry per segment · the task file's limits")
+    assert all(len(t.split(" (left")[0]) <= 76 for t in titles.values())
