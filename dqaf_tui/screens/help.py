@@ -1,5 +1,6 @@
 """Help: the keys of the screen the operator was on, as bound now (after remapping),
-and how to move between and within its parts (Textual's own keys, not remappable)."""
+how to move between and within its parts (Textual's own keys, not remappable), and how
+to read a take's verdict and the marks of its feedback."""
 
 from __future__ import annotations
 
@@ -20,6 +21,13 @@ NAVIGATION = ("tab / shift+tab: the next / previous part of the screen (the feed
               "the evidence, the queue); ↑ ↓, PageUp / PageDown, Home / End: move or "
               "scroll inside it; the mouse wheel scrolls the part under the pointer")
 """How to move around a screen whose parts scroll on their own."""
+
+VERDICTS = ("PASS: nothing major. PASS, N things to fix: a pass with major items, up to "
+            "the task's limit (3 by default): keep the take, fix them next time. FAIL: "
+            "more major items than that, or the plan not completed. CANNOT BE JUDGED: "
+            "REDO: too short or nothing measurable. In the feedback, MAJOR and minor are "
+            "over a limit, near came close to one (a margin to keep), ok is the summary.")
+"""How to read a take's outcome and the marks of its feedback."""
 
 
 def key_rows(screen: Screen[object]) -> list[tuple[str, str, bool]]:
@@ -60,4 +68,5 @@ class HelpScreen(ModalScreen[None]):
             yield Label(f"Keys: {self.title_text}", classes="title")
             yield Static(table, id="help-keys")
             yield Static(NAVIGATION, id="help-navigation", classes="hint")
+            yield Static(VERDICTS, id="help-verdicts", classes="hint")
             yield Label("escape to close", classes="hint")

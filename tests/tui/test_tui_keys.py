@@ -46,6 +46,9 @@ async def test_help_lists_the_keys_of_the_screen_it_was_opened_on(tmp_path: Path
         assert "Filter" not in episode_help
         moving = str(app.screen.query_one("#help-navigation").render())
         assert "tab" in moving and "PageDown" in moving, "how to reach a scrolled part"
+        verdicts = str(app.screen.query_one("#help-verdicts").render())
+        assert "PASS, N things to fix" in verdicts and "near" in verdicts, \
+            "why a take with a major item still passes, and what near means"
 
 
 async def test_filter_shows_only_matching_episodes(tmp_path: Path) -> None:
