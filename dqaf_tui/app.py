@@ -35,7 +35,12 @@ from dqaf_tui import keymap as k
 from dqaf_tui import runtime
 from dqaf_tui.errors import DqafError
 from dqaf_tui.screens.bridge import EngineBridge
-from dqaf_tui.screens.dialogs import DECISION_HINT, OperatorPrompt, RedoReasonPrompt
+from dqaf_tui.screens.dialogs import (
+    DECISION_HINT,
+    START_HINT,
+    OperatorPrompt,
+    RedoReasonPrompt,
+)
 from dqaf_tui.screens.episode import EpisodeScreen
 from dqaf_tui.screens.help import HelpScreen, key_rows
 from dqaf_tui.screens.messages import (
@@ -182,7 +187,8 @@ class DqafApp(App[int]):
                          backends=started.engine.backends_status)
         if self.operator != started.operator:  # named while the engine was being built
             self._recount()
-        if started.last_operator and isinstance(self.screen, OperatorPrompt):
+        if started.last_operator and isinstance(self.screen, OperatorPrompt) \
+                and self.screen.hint == START_HINT:  # not the prompt of a decision
             self.screen.suggest(started.last_operator)
         self._broadcast(RowsChanged(frozenset(started.rows)))
         # What start-up built (Textual, the models, the rows) lives as long as the app:

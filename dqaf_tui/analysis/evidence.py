@@ -57,19 +57,26 @@ def with_joints(item: Evidence, joints: Sequence[tuple[str, float]]) -> Evidence
     docstring); unchanged without any."""
     if not joints:
         return item
-    named = ", ".join(f"{spoken_joint(name)} ({sec:.1f} s)" for name, sec in joints)
+    named = ", ".join(f"{spoken_joint(name)} ({seconds_text(sec)})" for name, sec in joints)
     return item.model_copy(update={"detail": f"{item.detail}{AT_LIMIT}{named}"})
+
+
+def seconds_text(sec: float) -> str:
+    """A joint's time at its limit: ``2.3 s``, or ``<0.1 s`` for a touch."""
+    return f"{sec:.1f} s" if sec >= 0.05 else "<0.1 s"
 
 
 def joints_of(detail: str) -> list[tuple[str, float]]:
     """The joints (in words, seconds) :func:`with_joints` named in ``detail``; [] when
     it names none."""
     _, found, named = detail.partition(AT_LIMIT)
-    return [(m.group(1).strip(), float(m.group(2))) for m in _JOINT.finditer(named)] \
-        if found else []
+    if not found:
+        return []
+    return [(m.group(1).strip(), 0.0 if m.group(2).startswith("<") else float(m.group(2)))
+            for m in _JOINT.finditer(named)]
 
 
-_JOINT = re.compile(r"([^,()]+?) \((\d+(?:\.\d+)?) s\)")
+_JOINT = re.compile(r"([^,()]+?) \((<?\d+(?:\.\d+)?) s\)")
 
 
 def trim_of(lead_in_s: float, lead_out_s: float) -> Trim:

@@ -31,8 +31,8 @@ The deterministic writer, also the fallback for invalid model-written items. Con
   when there is one and says how many metrics came close to their limit. The near
   risks (worded as a margin: "smooth enough, but only just") and a long lead-out's line
   may follow. It is the only item allowed to cite nothing (``feedback_validation``).
-- Numbers: a value and its threshold get as many decimals as it takes not to read the
-  same ("13.12 (limit 13.1)", never "13.1 (limit 13.1)").
+- Numbers: a value and its threshold get up to two more decimals where they would
+  read the same ("13.12 (limit 13.10)", not "13.1 (limit 13.1)").
 """
 
 from __future__ import annotations
@@ -41,7 +41,7 @@ import re
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
-from dqaf_tui.analysis.evidence import joints_of
+from dqaf_tui.analysis.evidence import joints_of, seconds_text
 from dqaf_tui.analysis.metrics import texts_of
 from dqaf_tui.report import Assessment, Evidence, FeedbackItem, FeedbackWhere
 from dqaf_tui.task import Task
@@ -107,9 +107,9 @@ class _Ctx:
         return f", close to the limit of {thr}" if self.near else f" (limit {thr})"
 
     def pair(self, nd: int = 1, pct: bool = False, unit: str = "") -> str:
-        """The value and its threshold clause, with as many decimals (up to ``nd + 2``)
-        as it takes for two different numbers not to read the same (13.12 against 13.1,
-        not "13.1 (limit 13.1)"). The value of a run over several segments is its worst
+        """The value and its threshold clause, with as many more decimals (up to two
+        more) as it takes for two different numbers not to read the same (13.12 against
+        13.1, not "13.1 (limit 13.1)"). The value of a run over several segments is its worst
         segment's, and says so ("100 % of the time in its worst segment")."""
         value, thr = self.e.value, self.e.threshold
         fmt = _pct_n if pct else _num
@@ -154,7 +154,7 @@ def _joint_part(joints: Sequence[tuple[str, float]]) -> str | None:
 def _saturation(c: _Ctx) -> tuple[str, str]:
     joints = joints_of(c.e.detail)[:3]
     if joints:
-        named = [f"the {name} ({sec:.1f} s)" for name, sec in joints]
+        named = [f"the {name} ({seconds_text(sec)})" for name, sec in joints]
         listed = named[0] if len(named) == 1 else ", ".join(named[:-1]) + " and " + named[-1]
         were = "was at its limit" if len(named) == 1 else "were at their limits"
         what = (f"{c.when}{c.during} {listed} {were}: saturation "
@@ -197,7 +197,8 @@ def _ldlj(c: _Ctx) -> tuple[str, str]:
 
 def _chatter(c: _Ctx) -> tuple[str, str]:
     n = round((c.e.value or 0.0) * max(c.e.t_end - c.e.t_start, 0.0))
-    count = f"{n} times, " if n >= 2 else ""
+    # a run's value is its worst segment's rate: no count over the whole window
+    count = f"{n} times, " if n >= 2 and len(c.e.segments) <= 1 else ""
     what = (f"{c.when}{c.during} the hand switched between open and closed {count}"
             f"{c.pair(2, unit=' per second')}.")
     return what, _pick(c.kind, {
@@ -353,12 +354,14 @@ class TemplateFeedback:
         groups = self.groups(assessment.evidence)
         coaching = [[e] for e in assessment.evidence if e.metric == "idle_lead_out"
                     and (e.value or 0.0) >= LONG_LEAD_OUT_S]
+        near_ids = {e.id for e in assessment.evidence if e.status == "near"}
         if not within_limits(assessment.evidence):
             return [self.item(g, assessment, task, used)
                     for g in (groups + coaching)[:self.max_items]]
         items = [self.item(g, assessment, task, used)
                  for g in (groups + coaching)[:self.max_items - 1]]
-        return [self.summary(assessment, task, len(groups)), *items]
+        listed = sum(1 for it in items if set(it.evidence) & near_ids)
+        return [self.summary(assessment, task, listed), *items]
 
     @staticmethod
     def groups(evidence: Sequence[Evidence]) -> list[list[Evidence]]:
@@ -408,9 +411,10 @@ class TemplateFeedback:
         done = " and the plan was completed" if a.plan_completed else ""
         what = (f"No problems found: every metric stayed within its threshold{done} "
                 f"({a.episode.duration_s:.1f} s, quality {a.quality.score:.1f} of 10).")
-        if close:
-            what += (f" {'One came' if close == 1 else f'{close} came'} close to its "
-                     "limit: a margin to keep, below.")
+        if close == 1:
+            what += " One came close to its limit: a margin to keep, below."
+        elif close:
+            what += f" {close} came close to their limits: margins to keep, below."
         trim = a.trim
         if trim is not None and (trim.cut_start_s > 0 or trim.cut_end_s > 0):
             what += (f" For training, {trim.cut_start_s:.1f} s of idle lead-in and "
@@ -446,7 +450,7 @@ def coaching_tip(coaching: str, metric: str, step: str, used: set[str]) -> str:
     steps = {w for w in re.findall(r"[a-z]+", step.lower()) if len(w) > 3}
     best, score = "", (0, 0)
     for s in _sentences(coaching):
-        words = re.findall(r"[a-z]+", s.lower())
+        words = re.findall(r"[a-z]+", s.lower().replace("n't", " not"))  # don't: do not
         text = f" {' '.join(words)} "
         n = (sum(k.count(" ") + 1 for k in keys if f" {k} " in text),
              len(steps & set(words)))

@@ -106,8 +106,8 @@ def _segments(meas: TelemetryMeasurement, th: ResolvedThresholds, nu: float
                              theta_seg)
         if name == "action_saturation":
             found = [ev.with_joints(e, joints_at_limits(
-                meas.inp, meas.windows[e.segments[0]].start,
-                meas.windows[e.segments[-1]].stop)) for e in found]
+                meas.inp, [(meas.windows[k].start, meas.windows[k].stop)
+                           for k in e.segments])) for e in found]
         items += found
     segments = []
     for w in meas.windows:

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from typing import ClassVar
 
+from rich.text import Text
 from textual.app import ComposeResult
 from textual.binding import Binding
 from textual.containers import Vertical
@@ -48,8 +49,8 @@ class OperatorPrompt(ModalScreen[str | None]):
             return
         box.value = name
         box.select_all()
-        self.query_one(".hint", Label).update(
-            f"enter: {name} again · type to change it · escape: no name")
+        self.query_one(".hint", Label).update(  # a name is text, never markup
+            Text(f"enter: {name} again · type to change it · escape: no name"))
 
     def on_input_submitted(self, event: Input.Submitted) -> None:
         name = event.value.strip()

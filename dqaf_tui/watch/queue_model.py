@@ -70,9 +70,12 @@ class QueueRow:
         report = self.report or {}
         label = verdict_label(self.verdict, self.major, report.get("verdict_basis"))
         shown = [label.short if label is not None else ""]
-        if self.report is not None and is_provisional(self.report):
+        provisional = self.report is not None and is_provisional(self.report) \
+            and self.state in (EpisodeState.ANALYZING, EpisodeState.ASSESSED)
+        if provisional:  # as the state cell reads
             shown.append("provisional")
-        if (report.get("episode") or {}).get("status") == "aborted":
+        elif self.state == EpisodeState.ASSESSED \
+                and (report.get("episode") or {}).get("status") == "aborted":
             shown.append("cut off")
         parts = [self.key, self.task or "", self.state, self.verdict or "",
                  self.decision or "undecided", self.reason or "", *shown]

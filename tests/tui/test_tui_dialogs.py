@@ -86,6 +86,25 @@ async def test_the_prompt_offers_who_decided_last_and_typing_replaces_it(
             assert app.operator == expected and app.status.operator == expected
 
 
+async def test_an_offered_name_is_text_not_markup(tmp_path: Path) -> None:
+    """A name typed once is offered at every start: "[/]" in it must not be read as
+    markup (it raised at start-up, every time)."""
+    from dqaf_tui.store import Store
+
+    with Store.open(tmp_path / "state") as store:
+        store.upsert_episode("episode_0009", tmp_path / "recordings" / "episode_0009",
+                             "fp", "unitree_json")
+        store.record_decision("episode_0009", "accept", "ana[/]")
+    app = make_app(tmp_path, operator=None, auto_open=False)
+    async with app.run_test(size=SIZE) as pilot:
+        await settle(pilot)
+        assert isinstance(app.screen, OperatorPrompt)
+        assert "enter: ana[/] again" in str(app.screen.query_one(".hint").render())
+        await pilot.press("enter")
+        await settle(pilot)
+        assert app.operator == "ana[/]"
+
+
 async def test_ctrl_q_quits_from_the_operator_prompt(tmp_path: Path) -> None:
     app = make_app(tmp_path, operator=None)
     async with app.run_test(size=SIZE) as pilot:

@@ -5,6 +5,8 @@ the step of that half)."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 from dqaf_tui.analysis.evidence import align
 from dqaf_tui.report import Evidence, Segment, SemanticUpdate
 
@@ -38,3 +40,31 @@ def test_one_segment_or_no_segment_values_keep_the_window_midpoint() -> None:
     assert bare.subtask == 4  # midpoint 7.5, as the method states for one window
     (unknown,) = align([_item(5.0, 10.0, [2, 3])], TRACE, _segments([0, 0, None, None, 0]))
     assert unknown.subtask == 4
+
+
+def test_the_joints_of_a_run_are_counted_over_its_own_segments() -> None:
+    """A recurring run's segments need not be adjacent (2, 7, 12): a joint at its limit
+    only in the ok segments between them is not one of the run's."""
+    import numpy as np
+
+    from dqaf_tui.analysis.metrics import MetricConfig
+    from dqaf_tui.analysis.metrics.inputs import MetricInput
+    from dqaf_tui.analysis.metrics.saturation import joints_at_limits
+    from dqaf_tui.episode import Episode, SourceFormat
+    from dqaf_tui.robots import get_profile
+
+    g1 = get_profile("g1_inspire")
+    n, fps = 300, 30.0
+    lo, hi = g1.limits()
+    q = np.tile(0.5 * (lo + hi), (n, 1)) + 0.01 * np.sin(np.arange(n))[:, None]
+    yaw = g1.joint_names.index("kRightWristYaw")
+    elbow = g1.joint_names.index("kLeftElbow")
+    q[0:30, yaw] = hi[yaw]          # in the run's first span
+    q[100:160, elbow] = hi[elbow]   # only between the run's spans
+    ep = Episode("e", Path("e"), SourceFormat.UNITREE_JSON, g1, fps, np.arange(n) / fps,
+                 q.copy(), q.copy())
+    inp = MetricInput.from_episode(ep, MetricConfig())
+    found = joints_at_limits(inp, [(0, 75), (200, 275)])
+    assert [name for name, _ in found] == ["kRightWristYaw"], found
+    assert abs(found[0][1] - 1.0) < 1e-9
+    assert "kLeftElbow" in [name for name, _ in joints_at_limits(inp, [(0, 300)])]

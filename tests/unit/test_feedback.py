@@ -100,7 +100,7 @@ def test_near_risks_come_last_one_item_per_metric() -> None:
     summary, *items = TemplateFeedback().write(a, TASK)
     # nothing is over a threshold: the positive summary comes first and says so
     assert summary.evidence == [] and summary.what.startswith("No problems found")
-    assert "2 came close to its limit" in summary.what
+    assert "2 came close to their limits: margins to keep, below" in summary.what
     # ldlj: 9.5 vs 10 (5 % below) is its closest (7.5 vs 8 is 6 %), and closer than
     # saturation 0.05 vs 0.056 (11 %)
     assert [i.evidence for i in items] == [["E7"], ["E5"]]
@@ -361,3 +361,26 @@ def test_the_sample_saturation_take_is_told_which_joints_and_what_to_do() -> Non
     (item,) = [f for f in a.feedback if e.id in f.evidence]
     assert "right wrist" in item.what and "wrist" in item.change, item
     assert "elbow" not in item.change, item.change
+
+
+def test_review_edge_cases_of_the_wording() -> None:
+    """A joint that only touched its limit reads "<0.1 s"; a run over several segments
+    quotes no switch count (its value is the worst segment's rate); a summary with
+    nothing listed below it promises nothing below; "don't stop" is "do not stop"."""
+    from dqaf_tui.analysis.evidence import joints_of, with_joints
+
+    touch = with_joints(ev("E1", "action_saturation", 5.0, 7.5, 3, 0.02, 0.01),
+                        [("kRightWristYaw", 1 / 30)])
+    assert joints_of(touch.detail) == [("right wrist yaw", 0.0)]
+    (item,) = TemplateFeedback().write(assessment([touch]), TASK)
+    assert "the right wrist yaw (<0.1 s) was at its limit" in item.what, item.what
+    run = ev("E1", "gripper_chatter", 2.5, 12.5, 2, 3.2, 0.8).model_copy(
+        update={"segments": [1, 2, 3, 4]})
+    (item,) = TemplateFeedback().write(assessment([run]), TASK)
+    assert "times" not in item.what and "in its worst segment" in item.what, item.what
+    near = assessment([ev("E1", "ldlj", 0.0, 2.5, 1, 12.5, 13.1, "near", "minor")])
+    (only,) = TemplateFeedback(max_items=1).write(near, TASK)
+    assert only.what.startswith("No problems found") and "below" not in only.what
+    tip = coaching_tip("Keep a steady pace. Don't stop between steps.", "static_fraction",
+                       PLAN[0], set())
+    assert tip == "Don't stop between steps.", tip

@@ -37,3 +37,13 @@ def test_the_filter_matches_the_words_of_the_verdict_column() -> None:
     assert _shown(model, "provisional") == ["early"]
     assert _shown(model, "pass") == ["clean", "early", "fixes"]
     assert _shown(model, "undecided fixes") == ["fixes"]
+
+
+def test_the_filter_words_follow_the_state_cell() -> None:
+    """A take that failed on a later pass shows "✗ failed", not "✂ cut off", even if its
+    last stored report was of a cut-off recording: "cut off" does not find it."""
+    model = QueueModel()
+    model.put(_row("cut", "fail", 1, episode={"status": "aborted"}))
+    failed = _row("later", "fail", 1, episode={"status": "aborted"})
+    model.put(QueueRow(**{**failed.__dict__, "state": "failed"}))
+    assert _shown(model, "cut off") == ["cut"]

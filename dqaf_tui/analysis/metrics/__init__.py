@@ -215,8 +215,8 @@ def _no_smoothness_when_still(bounds: Sequence[tuple[int, int]],
             continue
         values[j] = np.nan
         hidden += 1
-    if episode["ldlj"] is not None and n and still.mean() >= STILL_FOR_SMOOTHNESS \
-            and float(np.median(jerk[still])) <= TREMOR_FACTOR * ref:
+    if episode["ldlj"] is not None and n and held_all.mean() >= STILL_FOR_SMOOTHNESS \
+            and float(np.median(jerk[held_all])) <= TREMOR_FACTOR * ref:
         episode["ldlj"] = None
         notes.append(f"ldlj: not judged over the episode: the arms were still "
                      f"{STILL_FOR_SMOOTHNESS:.0%} of the time or more")

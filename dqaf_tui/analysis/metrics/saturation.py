@@ -18,6 +18,7 @@ is its normal state.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from types import MappingProxyType
 
 import numpy as np
@@ -99,13 +100,17 @@ def _at_bounds(inp: MetricInput) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return known, near, known & (~constant | near.all(axis=0))
 
 
-def joints_at_limits(inp: MetricInput, start: int, stop: int) -> list[tuple[str, float]]:
-    """The valid arm joints within the margin of a bound in samples ``[start, stop)``,
-    each with the seconds it spent there (samples / fps), most first (ties by name)."""
-    if inp.n < 2 or stop <= start:
+def joints_at_limits(inp: MetricInput, spans: Sequence[tuple[int, int]]
+                     ) -> list[tuple[str, float]]:
+    """The valid arm joints within the margin of a bound in the sample ranges ``spans``
+    (``[start, stop)`` each: a run's own segments, which need not be adjacent), each
+    with the seconds it spent there (samples / fps), most first (ties by name)."""
+    if inp.n < 2 or not spans:
         return []
     _known, near, valid = _at_bounds(inp)
-    counts = near[start:stop].sum(axis=0)
+    counts = np.zeros(near.shape[1], dtype=np.int64)
+    for start, stop in spans:
+        counts += near[max(0, start):max(0, stop)].sum(axis=0)
     out = [(inp.arm_names[j], float(counts[j]) / inp.fps)
            for j in np.flatnonzero(valid & (counts > 0))]
     return sorted(out, key=lambda js: (-js[1], js[0]))
