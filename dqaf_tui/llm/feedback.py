@@ -13,6 +13,10 @@ Contract (``method.md``, "Cross-modal evidence and feedback"):
   validate_feedback``; when it finds problems, ``repair_feedback`` repairs or replaces
   the invalid ones with the template writer's items; never more items than the
   evidence supports;
+- a take with nothing over a threshold (near risks and idle ends only:
+  ``analysis.feedback.within_limits``) opens with the template's positive summary, as
+  the template writer's feedback does, so that both backends say "No problems found"
+  before the margins to keep;
 - a call that yields no valid answer raises :class:`~dqaf_tui.llm.client.LlmError`
   (the fallback wrapper then uses the template writer).
 """
@@ -115,8 +119,12 @@ class LlmFeedback:
 
     def write(self, assessment: Assessment, task: Task) -> list[FeedbackItem]:
         """Validated feedback items; raises ``LlmError`` when the model gives none."""
-        from dqaf_tui.analysis.feedback import TemplateFeedback
-        from dqaf_tui.analysis.feedback_validation import repair_feedback, validate_feedback
+        from dqaf_tui.analysis.feedback import MAX_ITEMS, TemplateFeedback, within_limits
+        from dqaf_tui.analysis.feedback_validation import (
+            item_limit,
+            repair_feedback,
+            validate_feedback,
+        )
 
         answer, _ = self.client.chat_structured(
             self.model, self.messages(assessment, task), self._schema(assessment, task),
@@ -131,7 +139,13 @@ class LlmFeedback:
             self.repairs[assessment.episode.id] = list(problems)
         if problems:
             items = repair_feedback(items, assessment, TemplateFeedback(), task=task)
-        return items[:self.max_items(assessment)]
+        items = items[:self.max_items(assessment)]
+        if assessment.evidence and within_limits(assessment.evidence) \
+                and all(it.evidence for it in items):  # as the template: summary first
+            near = {e.id for e in assessment.evidence if e.status == "near"}
+            listed = sum(1 for it in items if set(it.evidence) & near)
+            items = [TemplateFeedback.summary(assessment, task, listed), *items]
+        return items[:item_limit(assessment, MAX_ITEMS)]
 
     def notes_for(self, episode: str) -> list[str]:
         """Provenance notes: which answer problems were repaired for this episode."""

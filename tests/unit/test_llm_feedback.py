@@ -182,3 +182,19 @@ def test_server_down_gives_template_feedback(fb_modules: Any) -> None:
     assert fb.write(a, TASK) == template_cls().write(a, TASK)
     assert fb.log.events(a.episode.id)[0].kind == "unreachable"
     assert fb.name == "llm:llm-test" and fb.name_for(a.episode.id) == "template"
+
+
+def test_nothing_over_a_threshold_opens_with_the_summary(server: FakeOllama,
+                                                         fb_modules: Any) -> None:
+    """With only a near risk the model must cite it (its schema asks for a citation),
+    so the writer puts the template's positive summary first, as the template does."""
+    _, validate, _ = fb_modules
+    near = Evidence(id="E1", kind="telemetry", metric="ldlj", value=12.6, threshold=13.1,
+                    status="near", severity="minor", t_start=5.0, t_end=7.5, subtask=2)
+    a = assessment().model_copy(update={"evidence": [near], "verdict": "pass"})
+    server.answer = lambda req: json.dumps({"items": [item(["E1"], severity="minor")]})
+    out = writer(server.host).write(a, TASK)
+    assert [i.source for i in out] == ["template", "llm"]
+    assert out[0].evidence == [] and out[0].what.startswith("No problems found")
+    assert "One came close to its limit" in out[0].what
+    assert validate(out, a) == []
