@@ -219,7 +219,10 @@ def test_watcher_killed_at_random_moments_loses_and_corrupts_nothing(tmp_path: P
             assert report["episode"]["frames"] == frames[key], key
             assert report["episode"]["status"] == ("aborted" if key == ABORTED
                                                    else "complete"), key
-            assert {f["source"] for f in report["feedback"]} == {"llm"}, key
+            # the model wrote every item that cites evidence (the positive summary
+            # of a take with nothing over a threshold is the template's, by contract)
+            cited = {f["source"] for f in report["feedback"] if f["evidence"]}
+            assert cited <= {"llm"} and "llm" in {f["source"] for f in report["feedback"]}, key
         log = {d.id: d for d in store.decisions()}
     assert decisions, "no decision was recorded between the kills"
     assert len(log) == len(decisions)

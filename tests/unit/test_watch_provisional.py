@@ -121,7 +121,9 @@ def test_provisional_first_then_final_replaces_it_and_both_are_stored(
         assert is_provisional(history[0].report) and not is_provisional(history[1].report)
         assert store.latest_assessment(KEY).id == final.assessment_id  # replaced
         assert {f["source"] for f in history[0].report["feedback"]} == {"template"}
-        assert {f["source"] for f in history[1].report["feedback"]} == {"llm"}
+        final = history[1].report["feedback"]  # a positive summary may be the template's
+        assert {f["source"] for f in final if f["evidence"]} <= {"llm"}
+        assert "llm" in {f["source"] for f in final}
         assert history[1].report["provenance"]["feedback_backend"] == "llm:llm-test"
         # the decision made while the provisional one was shown refers to it
         (did, shown), = events.decided
